@@ -1,0 +1,33 @@
+# Two commands do everything on a fresh machine: `make demo` and `make test` (see README.md).
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+INSTALLED := $(VENV)/.installed
+DEMO_STORAGE ?= prefvec_results
+
+.PHONY: install test test-fast demo clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+
+# constraints.txt pins every package (torch to the CPU build); OmniSafe goes in with --no-deps
+# because its own pins do not install on Python 3.11 (DESIGN.md §8).
+$(INSTALLED): $(BIN)/python pyproject.toml constraints.txt
+	$(BIN)/pip install --disable-pip-version-check -c constraints.txt -e ".[dev,omnisafe]"
+	$(BIN)/pip install --disable-pip-version-check -c constraints.txt --no-deps omnisafe==0.5.0
+	touch $(INSTALLED)
+
+install: $(INSTALLED)
+
+test: install
+	$(BIN)/python -m pytest
+
+test-fast: install
+	$(BIN)/python -m pytest -m "not integration"
+
+demo: install
+	$(BIN)/prefvec train --env gridworld --algo dqn --episodes 300 --num-env-runners 2 \
+		--eval-interval 100 --eval-episodes 20 --storage $(DEMO_STORAGE)
+
+clean:
+	rm -rf $(VENV) *.egg-info .pytest_cache

@@ -1,0 +1,1 @@
+"""Baseline algorithms for the comparison: RLlib's own algorithms and the OmniSafe adapter."""

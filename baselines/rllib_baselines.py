@@ -1,0 +1,48 @@
+"""RLlib's own algorithms as baselines, with the paper's settings (§VII-A).
+
+They learn from the env's scalar reward ``phi · w_T`` — the imbalanced reward the paper shows
+they fail on. The harness adds the env, resources, metrics, evaluation and seed.
+"""
+
+from __future__ import annotations
+
+from ray.rllib.algorithms.dqn import DQNConfig
+from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
+
+# The paper's network for every algorithm: MLP 64-32, then a linear layer to the outputs.
+PAPER_MODEL = DefaultModelConfig(fcnet_hiddens=[64, 32], fcnet_activation="relu", head_fcnet_hiddens=[])
+
+PAPER_LR = 1e-3
+PAPER_GAMMA = 0.99
+PAPER_BATCH_SIZE = 128
+PAPER_REPLAY_CAPACITY = 500_000
+# One gradient update of PAPER_BATCH_SIZE per env step (RLlib's replay ratio, in sampled
+# transitions per inserted one); the paper's "10 updates per episode" for ~10-step episodes.
+ONE_UPDATE_PER_STEP = PAPER_BATCH_SIZE
+
+
+def dqn_config(settings) -> DQNConfig:
+    """RLlib DQN (double Q, no dueling head, prioritized replay) with the paper's settings."""
+    return (
+        DQNConfig()
+        .training(
+            lr=PAPER_LR,
+            gamma=PAPER_GAMMA,
+            train_batch_size=PAPER_BATCH_SIZE,
+            training_intensity=ONE_UPDATE_PER_STEP,
+            target_network_update_freq=10,
+            num_steps_sampled_before_learning_starts=10 * PAPER_BATCH_SIZE,
+            double_q=True,
+            dueling=False,
+            n_step=1,
+            replay_buffer_config={
+                "type": "PrioritizedEpisodeReplayBuffer",
+                "capacity": PAPER_REPLAY_CAPACITY,
+                "alpha": 0.6,
+                "beta": 0.4,
+            },
+        )
+        # Short iterations so an episode budget is met closely (RLlib's default is 1000 steps).
+        .reporting(min_sample_timesteps_per_iteration=250)
+        .rl_module(model_config=PAPER_MODEL)
+    )

@@ -1,0 +1,117 @@
+"""The ``prefvec`` command line.
+
+``prefvec train --env gridworld --algo dqn --episodes 2000`` runs one Tune experiment. Arguments
+are checked against the registries before Ray is imported, so a typo costs milliseconds.
+Exit codes: 0 done, 1 the trial failed, 2 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Sequence
+
+from rllib_prefvec.cluster import check_address_reachable
+from rllib_prefvec.registry import ALGORITHMS, ENVS, get_algorithm, get_env
+
+EXIT_OK, EXIT_TRIAL_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+DEFAULT_STORAGE = "prefvec_results"
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
+    return value
+
+
+class _OneLineErrorParser(argparse.ArgumentParser):
+    """argparse, but a bad argument prints one line (no usage dump) and exits with EXIT_BAD_INPUT."""
+
+    def error(self, message: str):
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _OneLineErrorParser(prog="prefvec", description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineErrorParser)
+
+    train = commands.add_parser("train", help="train one algorithm on one env as a Tune experiment")
+    train.add_argument("--env", required=True, help=f"env: {', '.join(sorted(ENVS))}")
+    train.add_argument("--algo", required=True, help=f"algorithm: {', '.join(sorted(ALGORITHMS))}")
+    train.add_argument("--episodes", required=True, type=_positive_int, help="episode budget")
+    train.add_argument("--seed", type=_non_negative_int, default=0, help="trial seed (default 0)")
+    train.add_argument("--num-env-runners", type=_non_negative_int, default=0,
+                       help="remote env runners; 0 samples in the trial's process (default 0)")
+    train.add_argument("--storage", default=DEFAULT_STORAGE,
+                       help=f"Tune storage directory (default ./{DEFAULT_STORAGE})")
+    train.add_argument("--address", default=None,
+                       help="address of a running Ray cluster (HOST:PORT, ray://HOST:PORT or auto); "
+                            "default: start a local Ray with this machine's CPUs")
+    train.add_argument("--eval-interval", type=_positive_int, default=None,
+                       help="evaluate every N training episodes (default: the env's, at most the budget)")
+    train.add_argument("--eval-episodes", type=_positive_int, default=None,
+                       help="episodes per evaluation (default: the env's)")
+    return parser
+
+
+def _train(args: argparse.Namespace) -> int:
+    try:
+        get_env(args.env)
+        get_algorithm(args.algo)
+        if args.address is not None:
+            check_address_reachable(args.address)
+    except (ValueError, ConnectionError) as error:
+        print(f"prefvec train: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+    from rllib_prefvec.harness import run_training
+
+    print(f"prefvec train: {args.algo} on {args.env}, {args.episodes} episodes, seed {args.seed}, "
+          f"{args.num_env_runners} env runner(s)", flush=True)
+    outcome = run_training(
+        env=args.env,
+        algo=args.algo,
+        episodes=args.episodes,
+        seed=args.seed,
+        num_env_runners=args.num_env_runners,
+        storage=args.storage,
+        address=args.address,
+        eval_interval_episodes=args.eval_interval,
+        eval_episodes=args.eval_episodes,
+    )
+    if outcome.error is not None:
+        print(f"prefvec train: the trial failed: {outcome.error}", file=sys.stderr)
+        for env_traceback in outcome.env_errors:
+            print(f"prefvec train: the env raised:\n{env_traceback}", file=sys.stderr)
+        print(f"prefvec train: partial results are in {outcome.trial_path}", file=sys.stderr)
+        return EXIT_TRIAL_FAILED
+    print(f"prefvec train: done. Results: {outcome.experiment_path}")
+    print(f"  metrics per iteration: {outcome.trial_path}/progress.csv and result.json")
+    print(f"  final checkpoint:      {outcome.checkpoint_path}")
+    return EXIT_OK
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``prefvec`` console script."""
+    args = build_parser().parse_args(argv)
+    if args.command == "train":
+        return _train(args)
+    raise AssertionError(f"unhandled command {args.command}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

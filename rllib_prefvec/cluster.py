@@ -1,0 +1,59 @@
+"""Connecting to Ray: a local Ray sized to this machine, or an existing cluster by address."""
+
+from __future__ import annotations
+
+import os
+import socket
+from urllib.parse import urlparse
+
+
+def check_address_reachable(address: str, timeout_s: float = 3.0) -> None:
+    """Raise ConnectionError unless something answers at ``address`` (``HOST:PORT`` or ``ray://HOST:PORT``).
+
+    ``"auto"`` is left to ``ray.init``, which fails fast when no cluster runs on this machine.
+    """
+    if address == "auto":
+        return
+    parsed = urlparse(address if "://" in address else f"tcp://{address}")
+    try:
+        host, port = parsed.hostname, parsed.port
+    except ValueError:
+        host = port = None
+    if not host or not port:
+        raise ConnectionError(f"--address {address!r} is not of the form HOST:PORT or ray://HOST:PORT")
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            pass
+    except OSError as error:
+        raise ConnectionError(
+            f"cannot reach a Ray cluster at {address} ({error.strerror or error}); start one with "
+            "`ray start --head` or leave out --address to use a local Ray"
+        ) from error
+
+
+def cpus_per_env_runner(cluster_cpus: float, num_env_runners: int) -> float:
+    """Logical CPUs per env runner so that one trial fits the cluster.
+
+    A trial needs 1 CPU for its own process plus one per env runner; on a 2-CPU machine a trial
+    with 2 runners would wait forever for a third (DESIGN.md §8), so the runners share what is left.
+    """
+    if num_env_runners == 0:
+        return 1.0
+    return max(0.01, min(1.0, (cluster_cpus - 1.0) / num_env_runners))
+
+
+def init_ray(address: str | None) -> bool:
+    """Start a local Ray with this machine's CPUs, or connect to ``address``.
+
+    Returns True when this call started or connected Ray (so the caller shuts it down), False when
+    Ray was already initialised.
+    """
+    import ray
+
+    if ray.is_initialized():
+        return False
+    if address is None:
+        ray.init(num_cpus=os.cpu_count(), include_dashboard=False)
+    else:
+        ray.init(address=address)
+    return True

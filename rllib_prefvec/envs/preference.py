@@ -1,0 +1,58 @@
+"""The preference-vector part of the env contract (DESIGN.md §3), shared by every env.
+
+Every env emits the reward features of a transition in ``info["phi"]`` and a scalar reward
+``phi · w``, where ``w`` is the env's current preference vector (``target_preference`` unless
+``set_preference`` changed it).
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+
+def as_preference(w: Sequence[float] | np.ndarray, feature_names: Sequence[str]) -> np.ndarray:
+    """Return ``w`` as a float64 vector after checking it fits ``feature_names``.
+
+    Args:
+        w: the preference vector, one weight per reward feature.
+        feature_names: names of the env's reward features, in order.
+
+    Raises:
+        ValueError: if ``w`` has the wrong length or holds NaN/inf.
+    """
+    vector = np.asarray(w, dtype=np.float64)
+    if vector.shape != (len(feature_names),):
+        raise ValueError(
+            f"preference vector must have one weight per reward feature {tuple(feature_names)}, "
+            f"i.e. shape ({len(feature_names)},); got shape {vector.shape}"
+        )
+    if not np.all(np.isfinite(vector)):
+        raise ValueError(f"preference vector must be finite; got {vector.tolist()}")
+    return vector
+
+
+class PreferenceMixin:
+    """Holds the env's preference vector and turns reward features into the scalar reward.
+
+    Subclasses set ``feature_names`` and ``target_preference`` and call
+    ``_init_preference(preference)`` in ``__init__``.
+    """
+
+    feature_names: tuple[str, ...]
+    target_preference: np.ndarray
+
+    def _init_preference(self, preference: Sequence[float] | None) -> None:
+        self.target_preference = as_preference(self.target_preference, self.feature_names)
+        self.preference = self.target_preference.copy()
+        if preference is not None:
+            self.set_preference(preference)
+
+    def set_preference(self, w: Sequence[float] | np.ndarray) -> None:
+        """Set the preference vector ``w`` used for the scalar reward ``phi · w``."""
+        self.preference = as_preference(w, self.feature_names)
+
+    def scalar_reward(self, phi: np.ndarray) -> float:
+        """The scalar reward of a transition with reward features ``phi``."""
+        return float(np.dot(phi, self.preference))

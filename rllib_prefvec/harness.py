@@ -1,0 +1,203 @@
+"""The Tune harness: one experiment, an RLlib algorithm on one env, stopped at an episode budget.
+
+``prefvec train`` is a thin CLI over ``run_training``. Every algorithm gets the same common
+settings here (env, env-runner resources, metrics callback, episode-scheduled evaluation, fail-fast
+env runners, seed), so their results share the keys of DESIGN.md §7.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import ray
+from ray import tune
+
+from rllib_prefvec.cluster import check_address_reachable, cpus_per_env_runner, init_ray
+from rllib_prefvec.envs.tune_registration import read_env_errors, register_tune_env
+from rllib_prefvec.metrics_callback import EVALUATE_ON_DEMAND, EpisodeOutcomeMetrics
+from rllib_prefvec.registry import EnvEntry, get_algorithm, get_env
+
+@dataclass(frozen=True)
+class TrialSettings:
+    """What every algorithm's config builder gets.
+
+    Args:
+        env: the env entry to train on.
+        episodes: training budget in episodes; the trial stops once it is reached.
+        seed: RLlib's seed for the trial (networks, exploration, env resets).
+        num_env_runners: remote env runners (0: sample in the trial's own process).
+        num_cpus_per_env_runner: logical CPUs Ray reserves per env runner.
+        eval_interval_episodes: evaluate every this many training episodes.
+        eval_episodes: episodes per evaluation round.
+        env_error_dir: where env runners write the traceback of an env that raises (None: nowhere).
+    """
+
+    env: EnvEntry
+    episodes: int
+    seed: int = 0
+    num_env_runners: int = 0
+    num_cpus_per_env_runner: float = 1.0
+    eval_interval_episodes: int = 500
+    eval_episodes: int = 100
+    env_error_dir: str | None = None
+
+
+@dataclass
+class TrainingOutcome:
+    """Where a finished ``run_training`` left its results."""
+
+    experiment_path: str
+    trial_path: str | None
+    checkpoint_path: str | None
+    last_result: dict[str, Any]
+    error: BaseException | None
+    env_errors: list[str]
+
+
+def build_algorithm_config(algo: str, settings: TrialSettings):
+    """The RLlib AlgorithmConfig of ``algo`` with the harness's common settings applied."""
+    config = get_algorithm(algo).resolve_builder()(settings)
+    return (
+        config.environment(register_tune_env(settings.env.gym_id, settings.env_error_dir))
+        .env_runners(
+            num_env_runners=settings.num_env_runners,
+            num_cpus_per_env_runner=settings.num_cpus_per_env_runner,
+            # libsumo corrupts under RLlib's in-process vectorisation (DESIGN §8): one env each.
+            num_envs_per_env_runner=1,
+        )
+        .callbacks(
+            functools.partial(
+                EpisodeOutcomeMetrics,
+                eval_interval_episodes=settings.eval_interval_episodes,
+                budget_episodes=settings.episodes,
+            )
+        )
+        .evaluation(
+            evaluation_interval=EVALUATE_ON_DEMAND,
+            evaluation_num_env_runners=0,
+            evaluation_duration=settings.eval_episodes,
+            evaluation_duration_unit="episodes",
+            evaluation_config={"explore": False},
+        )
+        # A crashing env must fail the trial, not be restarted silently (DESIGN §8).
+        .fault_tolerance(restart_failed_env_runners=False)
+        .debugging(seed=settings.seed)
+    )
+
+
+def run_training(
+    *,
+    env: str,
+    algo: str,
+    episodes: int,
+    seed: int = 0,
+    num_env_runners: int = 0,
+    storage: str | Path,
+    address: str | None = None,
+    eval_interval_episodes: int | None = None,
+    eval_episodes: int | None = None,
+    progress_interval_s: float = 10.0,
+) -> TrainingOutcome:
+    """Train ``algo`` on ``env`` for ``episodes`` episodes as one Tune experiment.
+
+    Args:
+        env: CLI name of the env (``rllib_prefvec.registry.ENVS``).
+        algo: CLI name of the algorithm (``rllib_prefvec.registry.ALGORITHMS``).
+        episodes: episode budget.
+        seed: trial seed.
+        num_env_runners: remote env runners.
+        storage: Tune storage directory; the experiment is a new folder inside it.
+        address: Ray cluster address; None starts a local Ray with this machine's CPUs.
+        eval_interval_episodes: evaluation interval; default the env's (capped at the budget).
+        eval_episodes: episodes per evaluation; default the env's.
+        progress_interval_s: seconds between progress lines per trial.
+    """
+    env_entry = get_env(env)
+    get_algorithm(algo)
+    if episodes < 1:
+        raise ValueError(f"episodes must be a positive integer; got {episodes}")
+    if num_env_runners < 0:
+        raise ValueError(f"num_env_runners must be >= 0; got {num_env_runners}")
+    if address is not None:
+        check_address_reachable(address)
+
+    started_ray = init_ray(address)
+    try:
+        storage_path = Path(storage).expanduser().resolve()
+        name = f"train_{env}_{algo}_seed{seed}_{time.strftime('%Y%m%d-%H%M%S')}"
+        experiment_path = storage_path / name
+        settings = TrialSettings(
+            env=env_entry,
+            episodes=episodes,
+            seed=seed,
+            num_env_runners=num_env_runners,
+            num_cpus_per_env_runner=cpus_per_env_runner(ray.cluster_resources().get("CPU", 1.0), num_env_runners),
+            eval_interval_episodes=eval_interval_episodes or min(env_entry.eval_interval_episodes, episodes),
+            eval_episodes=eval_episodes or env_entry.eval_episodes,
+            env_error_dir=str(experiment_path / "env_errors"),
+        )
+        config = build_algorithm_config(algo, settings)
+        tuner = tune.Tuner(
+            config.algo_class,
+            param_space=config,
+            run_config=tune.RunConfig(
+                name=name,
+                storage_path=str(storage_path),
+                stop={"episodes_total": episodes},
+                checkpoint_config=tune.CheckpointConfig(checkpoint_at_end=True),
+                failure_config=tune.FailureConfig(max_failures=0),
+                callbacks=[ProgressPrinter(budget_episodes=episodes, interval_s=progress_interval_s)],
+                verbose=0,
+            ),
+        )
+        result = tuner.fit()[0]
+        return TrainingOutcome(
+            experiment_path=str(experiment_path),
+            trial_path=result.path,
+            checkpoint_path=result.checkpoint.path if result.checkpoint else None,
+            last_result=dict(result.metrics or {}),
+            error=result.error,
+            env_errors=read_env_errors(settings.env_error_dir) if result.error else [],
+        )
+    finally:
+        if started_ray:
+            ray.shutdown()
+
+
+def _fmt(value: Any) -> str:
+    return "  n/a" if value is None or value != value else f"{value:5.2f}"
+
+
+def progress_line(trial_name: str, result: dict[str, Any], budget_episodes: int) -> str:
+    """One human-readable line of a trial's progress."""
+    evaluation = result.get("eval", {})
+    return (
+        f"[{trial_name}] episodes {result.get('episodes_total', 0)}/{budget_episodes}"
+        f"  steps {result.get('env_steps_total', 0)}"
+        f"  train collision {_fmt(result.get('collision_rate'))} success {_fmt(result.get('success_rate'))}"
+        f"  eval collision {_fmt(evaluation.get('collision_rate'))} success {_fmt(evaluation.get('success_rate'))}"
+        f"  {result.get('time_total_s', 0.0):.0f}s"
+    )
+
+
+class ProgressPrinter(tune.Callback):
+    """Prints each trial's progress at most every ``interval_s`` seconds, and its last result."""
+
+    def __init__(self, budget_episodes: int, interval_s: float = 10.0):
+        self.budget_episodes = budget_episodes
+        self.interval_s = interval_s
+        self._last_print: dict[str, float] = {}
+
+    def on_trial_result(self, iteration, trials, trial, result, **info):
+        now = time.monotonic()
+        done = result.get("episodes_total", 0) >= self.budget_episodes
+        if done or now - self._last_print.get(trial.trial_id, float("-inf")) >= self.interval_s:
+            self._last_print[trial.trial_id] = now
+            print(progress_line(str(trial), result, self.budget_episodes), flush=True)
+
+    def on_trial_error(self, iteration, trials, trial, **info):
+        print(f"[{trial}] FAILED (details below; trial folder {trial.local_path})", flush=True)

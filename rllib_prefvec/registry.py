@@ -1,0 +1,84 @@
+"""Registries of the envs and algorithms the harness and the CLI know, by their CLI names.
+
+Entries name their builders by dotted path and are resolved only when a trial is built, so the
+CLI can validate its arguments (and fail in milliseconds) without importing Ray. Later envs,
+PrefVeC variants and baselines are added here; the CLI code does not change.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from typing import Any, Callable
+
+
+@dataclass(frozen=True)
+class EnvEntry:
+    """An env the harness can train on.
+
+    Args:
+        name: CLI name, e.g. ``"gridworld"``.
+        gym_id: gymnasium id; ``"module:id"`` ids import ``module`` first (gymnasium's rule).
+        description: one line for ``--help``.
+        eval_interval_episodes: default evaluation interval in training episodes (DESIGN §7).
+        eval_episodes: default number of episodes per evaluation round.
+    """
+
+    name: str
+    gym_id: str
+    description: str
+    eval_interval_episodes: int = 500
+    eval_episodes: int = 100
+
+
+@dataclass(frozen=True)
+class AlgorithmEntry:
+    """An algorithm the harness can train.
+
+    Args:
+        name: CLI and Tune trial name, e.g. ``"dqn"``.
+        build_config: ``"module:function"`` of a function ``(TrialSettings) -> AlgorithmConfig``
+            that sets the algorithm's own hyper-parameters; the harness adds env, resources,
+            metrics, evaluation and seed.
+        description: one line for ``--help``.
+    """
+
+    name: str
+    build_config: str
+    description: str
+
+    def resolve_builder(self) -> Callable[..., Any]:
+        """Import and return the config builder."""
+        module_name, function_name = self.build_config.split(":")
+        return getattr(importlib.import_module(module_name), function_name)
+
+
+ENVS: dict[str, EnvEntry] = {
+    "gridworld": EnvEntry(
+        name="gridworld",
+        gym_id="prefvec/GridWorld-v0",
+        description="the paper's 10x10 GridWorld, w_T = [-1000, 1]",
+    ),
+}
+
+ALGORITHMS: dict[str, AlgorithmEntry] = {
+    "dqn": AlgorithmEntry(
+        name="dqn",
+        build_config="baselines.rllib_baselines:dqn_config",
+        description="RLlib DQN on the scalar imbalanced reward phi . w_T",
+    ),
+}
+
+
+def get_env(name: str) -> EnvEntry:
+    """The env entry called ``name``; ValueError listing the known names otherwise."""
+    if name not in ENVS:
+        raise ValueError(f"unknown env {name!r}; choose one of: {', '.join(sorted(ENVS))}")
+    return ENVS[name]
+
+
+def get_algorithm(name: str) -> AlgorithmEntry:
+    """The algorithm entry called ``name``; ValueError listing the known names otherwise."""
+    if name not in ALGORITHMS:
+        raise ValueError(f"unknown algorithm {name!r}; choose one of: {', '.join(sorted(ALGORITHMS))}")
+    return ALGORITHMS[name]

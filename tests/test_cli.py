@@ -1,0 +1,67 @@
+"""Bad input to `prefvec train` gets one line on stderr and exit code 2, before Ray starts."""
+
+import socket
+import subprocess
+import sys
+
+import pytest
+
+from rllib_prefvec.cli import EXIT_BAD_INPUT, main
+from rllib_prefvec.cluster import cpus_per_env_runner
+
+
+def closed_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def run_cli(argv) -> int:
+    """`main`'s exit code, whether it returns it or argparse raises SystemExit with it."""
+    try:
+        return main(argv)
+    except SystemExit as exit_:
+        return exit_.code
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--env", "nowhere", "--algo", "dqn", "--episodes", "10"], "unknown env 'nowhere'; choose one of: gridworld"),
+        (["--env", "gridworld", "--algo", "nope", "--episodes", "10"], "unknown algorithm 'nope'; choose one of:"),
+        (["--env", "gridworld", "--algo", "dqn", "--episodes", "0"], "expected a positive integer, got 0"),
+        (["--env", "gridworld", "--algo", "dqn", "--episodes", "-5"], "expected a positive integer, got -5"),
+        (["--env", "gridworld", "--algo", "dqn", "--episodes", "ten"], "expected a positive integer, got 'ten'"),
+        (["--env", "gridworld", "--algo", "dqn", "--episodes", "10", "--num-env-runners", "-1"], "expected an integer >= 0"),
+        (["--env", "gridworld", "--algo", "dqn", "--episodes", "10", "--address", "127.0.0.1:PORT"], "cannot reach a Ray cluster at 127.0.0.1:"),
+        (["--env", "gridworld", "--algo", "dqn", "--episodes", "10", "--address", "nonsense"], "is not of the form HOST:PORT"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line_before_ray_starts(args, message, capsys):
+    args = [a.replace("PORT", str(closed_port())) for a in args]
+    assert run_cli(["train", *args]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert message in err
+    assert len(err.strip().splitlines()) == 1
+    assert "ray" not in sys.modules or not sys.modules["ray"].is_initialized()
+
+
+def test_console_script_reports_bad_input_without_importing_ray():
+    probe = (
+        "import sys; from rllib_prefvec.cli import main; code = main(['train', '--env', 'x', '--algo', 'dqn', "
+        "'--episodes', '1']); assert 'ray' not in sys.modules, 'ray was imported'; sys.exit(code)"
+    )
+    completed = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
+    assert completed.returncode == EXIT_BAD_INPUT, completed.stderr
+    assert completed.stderr.strip() == "prefvec train: error: unknown env 'x'; choose one of: gridworld"
+
+
+@pytest.mark.parametrize(
+    "cluster_cpus, runners, expected",
+    [(2, 0, 1.0), (2, 1, 1.0), (2, 2, 0.5), (2, 4, 0.25), (16, 2, 1.0), (1, 2, 0.01)],
+)
+def test_env_runners_share_what_the_trial_process_leaves(cluster_cpus, runners, expected):
+    per_runner = cpus_per_env_runner(cluster_cpus, runners)
+    assert per_runner == pytest.approx(expected)
+    if cluster_cpus > 1:
+        assert 1.0 + runners * per_runner <= max(cluster_cpus, 1.0 + runners * 0.01)

@@ -1,0 +1,87 @@
+"""`prefvec train` end to end on a real local Ray: results, checkpoints, 2 runners on 2 CPUs, failures."""
+
+import csv
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from rllib_prefvec import registry
+from rllib_prefvec.cli import EXIT_OK, EXIT_TRIAL_FAILED, main
+from tests.broken_env import BROKEN_ID, BROKEN_MESSAGE
+
+pytestmark = pytest.mark.integration
+
+COMMON_KEYS = ["episodes_total", "env_steps_total", "collision_rate", "success_rate", "episode_return_mean",
+               "eval/collision_rate", "eval/success_rate", "eval/num_episodes", "eval/at_episodes"]
+
+
+@pytest.fixture(scope="module")
+def two_cpu_ray():
+    """A local Ray with exactly 2 CPUs, as on the project's reference machine, whatever this host has."""
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False)
+    yield
+    ray.shutdown()
+
+
+def only_trial_dir(storage: Path) -> Path:
+    (experiment,) = [p for p in storage.iterdir() if p.is_dir()]
+    (trial,) = [p for p in experiment.iterdir() if p.is_dir() and (p / "progress.csv").exists()]
+    return trial
+
+
+def test_console_script_trains_dqn_and_writes_results_and_a_checkpoint(tmp_path):
+    prefvec = Path(sys.executable).parent / "prefvec"
+    completed = subprocess.run(
+        [str(prefvec), "train", "--env", "gridworld", "--algo", "dqn", "--episodes", "150", "--seed", "3",
+         "--storage", str(tmp_path), "--eval-interval", "100", "--eval-episodes", "10"],
+        capture_output=True, text=True, timeout=400,
+    )
+    assert completed.returncode == EXIT_OK, completed.stdout[-3000:] + completed.stderr[-3000:]
+    assert "episodes" in completed.stdout and "Results:" in completed.stdout  # progress, then where
+
+    trial = only_trial_dir(tmp_path)
+    with open(trial / "progress.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert set(COMMON_KEYS) <= set(rows[0])
+    last = rows[-1]
+    assert int(last["episodes_total"]) >= 150
+    assert all(int(a["episodes_total"]) < 150 for a in rows[:-1])  # stopped at the first iteration past it
+    assert 0.0 <= float(last["collision_rate"]) <= 1.0 and 0.0 <= float(last["success_rate"]) <= 1.0
+    assert int(last["eval/num_episodes"]) == 10
+    assert int(last["eval/at_episodes"]) == int(last["episodes_total"])  # final evaluation at the budget
+    results = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
+    assert results[-1]["config"]["seed"] == 3
+    assert "prefvec_episode_outcomes" not in results[-1]["env_runners"]
+    checkpoints = sorted(trial.glob("checkpoint_*"))
+    assert checkpoints and (checkpoints[-1] / "algorithm_state.pkl").exists()
+
+
+def test_two_env_runners_train_on_a_two_cpu_ray(two_cpu_ray, tmp_path, capsys):
+    started = time.monotonic()
+    code = main(["train", "--env", "gridworld", "--algo", "dqn", "--episodes", "60", "--num-env-runners", "2",
+                 "--storage", str(tmp_path), "--eval-episodes", "5"])
+    assert code == EXIT_OK, capsys.readouterr().err[-3000:]
+    assert time.monotonic() - started < 300  # a trial asking for 3 CPUs would never start
+    trial = only_trial_dir(tmp_path)
+    params = json.loads((trial / "params.json").read_text())
+    assert params["num_env_runners"] == 2 and params["num_cpus_per_env_runner"] == 0.5
+
+
+@pytest.mark.parametrize("num_env_runners", [0, 2])
+def test_a_crashing_env_fails_the_trial_with_its_error(two_cpu_ray, tmp_path, capsys, monkeypatch, num_env_runners):
+    monkeypatch.setitem(
+        registry.ENVS, "broken", registry.EnvEntry("broken", f"tests.broken_env:{BROKEN_ID}", "raises on step 3")
+    )
+    started = time.monotonic()
+    code = main(["train", "--env", "broken", "--algo", "dqn", "--episodes", "1000",
+                 "--num-env-runners", str(num_env_runners), "--storage", str(tmp_path)])
+    elapsed = time.monotonic() - started
+    assert code == EXIT_TRIAL_FAILED
+    assert BROKEN_MESSAGE in capsys.readouterr().err
+    assert elapsed < 120, f"the failure took {elapsed:.0f}s to surface"
