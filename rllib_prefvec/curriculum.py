@@ -1,0 +1,139 @@
+"""The preference-vector curriculum of PrefVeC (paper §V, DESIGN.md §4): pure maths, no Ray.
+
+Incremental Magnitude Curriculum (IMC): the components of the target preference ``w_T`` are
+raised one magnitude group at a time, smallest first. The dynamic rule (PrefVeC_D, Eqs. 7–10)
+chooses how far to raise the current group so that a fraction ``rho`` of the visited states
+changes its greedy action.
+
+Every function accepts numpy arrays or torch tensors and returns the same kind.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from rllib_prefvec._arrays import check_feature_width, like, to_numpy
+
+DEFAULT_EPSILON = 1e-3
+
+
+def imc_groups(w_target: Any) -> list[list[int]]:
+    """Component indices of ``w_target`` grouped by ascending magnitude ``|w_T^j|``.
+
+    Components of equal magnitude form one group (they move together); zero-weight components
+    form no group. Example: ``[-1000, 1, 1] -> [[1, 2], [0]]``.
+    """
+    w = to_numpy(w_target, "w_target", 1)
+    magnitudes = np.abs(w)
+    groups = []
+    for magnitude in np.unique(magnitudes[magnitudes > 0]):  # np.unique sorts ascending
+        groups.append([int(j) for j in np.flatnonzero(magnitudes == magnitude)])
+    return groups
+
+
+def initial_preference(w_target: Any):
+    """Task 1 of the IMC: the lowest-magnitude group at its target values, every other component 0."""
+    w = to_numpy(w_target, "w_target", 1)
+    groups = imc_groups(w)
+    if not groups:
+        raise ValueError("w_target must have at least one non-zero component")
+    first = np.zeros_like(w)
+    first[groups[0]] = w[groups[0]]
+    return like(first, w_target)
+
+
+def current_group(w: np.ndarray, w_target: np.ndarray) -> list[int] | None:
+    """The first IMC group of ``w_target`` not yet at its target in ``w``; None when ``w == w_T``."""
+    for group in imc_groups(w_target):
+        if not np.array_equal(w[group], w_target[group]):
+            return group
+    return None
+
+
+def min_switch_deltas(psi: Any, w: Any, direction: Any):
+    """Per state, the smallest step ``δ`` along ``direction`` that changes the greedy action (Eq. 10).
+
+    With ``a_o = argmax_a ψ(s,a)·w``, an action ``a' ≠ a_o`` overtakes ``a_o`` once
+    ``δ > g / c`` with gap ``g = (ψ(s,a_o) − ψ(s,a'))·w ≥ 0`` and rate
+    ``c = (ψ(s,a') − ψ(s,a_o))·direction``; only ``c > 0`` can overtake.
+
+    Args:
+        psi: successor features, shape (N, A, d).
+        w: current preference, shape (d,).
+        direction: direction ``u`` of the change, shape (d,).
+
+    Returns:
+        ``δ*_s``, shape (N,); ``+inf`` where no action can ever overtake (Eq. 10's zero and
+        wrong-sign denominators).
+    """
+    psi_np = to_numpy(psi, "psi", 3)
+    w_np = to_numpy(w, "w", 1)
+    u = to_numpy(direction, "direction", 1)
+    d = psi_np.shape[2]
+    check_feature_width("w", w_np, d)
+    check_feature_width("direction", u, d)
+
+    q = psi_np @ w_np  # (N, A)
+    greedy = np.argmax(q, axis=1)
+    rows = np.arange(len(q))
+    gap = q[rows, greedy][:, None] - q  # (N, A), >= 0
+    rate = (psi_np - psi_np[rows, greedy][:, None, :]) @ u  # (N, A)
+    can_overtake = rate > 0
+    can_overtake[rows, greedy] = False
+    ratios = np.full(q.shape, np.inf)
+    np.divide(gap, rate, out=ratios, where=can_overtake)
+    deltas = ratios.min(axis=1, initial=np.inf)
+    return like(deltas, psi)
+
+
+def next_preference(psi: Any, w: Any, w_target: Any, rho: float, epsilon: float = DEFAULT_EPSILON):
+    """The next task's preference by the dynamic rule (Eqs. 7–10), generalised to any d and sign.
+
+    Raises the current IMC group ``G`` (the first not at target) along ``u_j = sign(w_T^j)``,
+    ``j ∈ G``, by ``δ = L[⌈ρN⌉ − 1] + ε``, where ``L`` is the ascending list of finite
+    ``min_switch_deltas`` over the N states; if fewer than ``⌈ρN⌉`` states can switch at all, ``G``
+    jumps straight to its target. Components that reach or pass ``|w_T^j|`` are set to ``w_T^j``.
+
+    Args:
+        psi: the finished task's online successor features on N sampled states, shape (N, A, d).
+        w: the finished task's preference, shape (d,).
+        w_target: the target preference ``w_T``, shape (d,).
+        rho: fraction of states whose greedy action should change, in (0, 1]. Paper: 0.1.
+        epsilon: margin added to the chosen ``δ`` so the inequality holds. Paper: 1e-3.
+
+    Returns:
+        ``w_{i+1}``, shape (d,); ``w_T`` itself once every group is at target.
+    """
+    if not (isinstance(rho, (int, float)) and 0.0 < rho <= 1.0):
+        raise ValueError(f"rho must be in (0, 1]; got {rho!r}")
+    if not (math.isfinite(epsilon) and epsilon >= 0.0):
+        raise ValueError(f"epsilon must be finite and >= 0; got {epsilon!r}")
+    psi_np = to_numpy(psi, "psi", 3)
+    w_np = to_numpy(w, "w", 1)
+    target = to_numpy(w_target, "w_target", 1)
+    d = psi_np.shape[2]
+    check_feature_width("w", w_np, d)
+    check_feature_width("w_target", target, d)
+    if len(psi_np) == 0:
+        raise ValueError("psi must hold at least one state")
+
+    group = current_group(w_np, target)
+    if group is None:
+        return like(target.copy(), w_target)
+    direction = np.zeros(d)
+    direction[group] = np.sign(target[group])
+
+    deltas = min_switch_deltas(psi_np, w_np, direction)
+    finite = np.sort(deltas[np.isfinite(deltas)])
+    n = math.ceil(rho * len(deltas))
+    following = w_np.copy()
+    if n <= len(finite):
+        following = w_np + (finite[n - 1] + epsilon) * direction
+    else:
+        following[group] = target[group]
+    reached = [j for j in group if abs(following[j]) >= abs(target[j])]
+    following[reached] = target[reached]
+    return like(following, w_target)
