@@ -26,8 +26,8 @@ test-fast: install
 	$(BIN)/python -m pytest -m "not integration"
 
 demo: install
-	$(BIN)/prefvec train --env gridworld --algo dqn --episodes 300 --num-env-runners 2 \
-		--eval-interval 100 --eval-episodes 20 --storage $(DEMO_STORAGE)
+	$(BIN)/prefvec train --env gridworld --algo dqn --episodes 800 --num-env-runners 2 \
+		--eval-interval 200 --eval-episodes 20 --storage $(DEMO_STORAGE)
 
 clean:
 	rm -rf $(VENV) *.egg-info .pytest_cache

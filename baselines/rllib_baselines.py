@@ -16,9 +16,17 @@ PAPER_LR = 1e-3
 PAPER_GAMMA = 0.99
 PAPER_BATCH_SIZE = 128
 PAPER_REPLAY_CAPACITY = 500_000
-# One gradient update of PAPER_BATCH_SIZE per env step (RLlib's replay ratio, in sampled
-# transitions per inserted one); the paper's "10 updates per episode" for ~10-step episodes.
-ONE_UPDATE_PER_STEP = PAPER_BATCH_SIZE
+ROLLOUT_FRAGMENT_LENGTH = 8
+
+
+def one_update_per_env_step(num_env_runners: int, batch_size: int = PAPER_BATCH_SIZE) -> float:
+    """DQN's ``training_intensity`` for one gradient update per sampled env step.
+
+    The paper does 10 updates per episode; per env step is the closest fixed ratio RLlib's DQN
+    offers. RLlib's replay-ratio formula (``calculate_rr_weights``) divides by
+    ``num_env_runners + 1`` while sampling comes from ``max(num_env_runners, 1)`` runners.
+    """
+    return batch_size * max(num_env_runners, 1) / (num_env_runners + 1)
 
 
 def dqn_config(settings) -> DQNConfig:
@@ -29,7 +37,7 @@ def dqn_config(settings) -> DQNConfig:
             lr=PAPER_LR,
             gamma=PAPER_GAMMA,
             train_batch_size=PAPER_BATCH_SIZE,
-            training_intensity=ONE_UPDATE_PER_STEP,
+            training_intensity=one_update_per_env_step(settings.num_env_runners),
             target_network_update_freq=10,
             num_steps_sampled_before_learning_starts=10 * PAPER_BATCH_SIZE,
             double_q=True,
@@ -42,6 +50,7 @@ def dqn_config(settings) -> DQNConfig:
                 "beta": 0.4,
             },
         )
+        .env_runners(rollout_fragment_length=ROLLOUT_FRAGMENT_LENGTH)
         # Short iterations so an episode budget is met closely (RLlib's default is 1000 steps).
         .reporting(min_sample_timesteps_per_iteration=250)
         .rl_module(model_config=PAPER_MODEL)

@@ -38,7 +38,7 @@ def only_trial_dir(storage: Path) -> Path:
 def test_console_script_trains_dqn_and_writes_results_and_a_checkpoint(tmp_path):
     prefvec = Path(sys.executable).parent / "prefvec"
     completed = subprocess.run(
-        [str(prefvec), "train", "--env", "gridworld", "--algo", "dqn", "--episodes", "150", "--seed", "3",
+        [str(prefvec), "train", "--env", "gridworld", "--algo", "dqn", "--episodes", "450", "--seed", "3",
          "--storage", str(tmp_path), "--eval-interval", "100", "--eval-episodes", "10"],
         capture_output=True, text=True, timeout=400,
     )
@@ -50,14 +50,15 @@ def test_console_script_trains_dqn_and_writes_results_and_a_checkpoint(tmp_path)
         rows = list(csv.DictReader(handle))
     assert set(COMMON_KEYS) <= set(rows[0])
     last = rows[-1]
-    assert int(last["episodes_total"]) >= 150
-    assert all(int(a["episodes_total"]) < 150 for a in rows[:-1])  # stopped at the first iteration past it
+    assert int(last["episodes_total"]) >= 450
+    assert all(int(a["episodes_total"]) < 450 for a in rows[:-1])  # stopped at the first iteration past it
     assert 0.0 <= float(last["collision_rate"]) <= 1.0 and 0.0 <= float(last["success_rate"]) <= 1.0
     assert int(last["eval/num_episodes"]) == 10
     assert int(last["eval/at_episodes"]) == int(last["episodes_total"])  # final evaluation at the budget
     results = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
     assert results[-1]["config"]["seed"] == 3
     assert "prefvec_episode_outcomes" not in results[-1]["env_runners"]
+    assert results[-1]["learners"]["default_policy"]["qf_loss"] >= 0  # 450 episodes pass learning start
     checkpoints = sorted(trial.glob("checkpoint_*"))
     assert checkpoints and (checkpoints[-1] / "algorithm_state.pkl").exists()
 

@@ -7,8 +7,9 @@ env step, prioritized replay of 500,000 (see baselines/rllib_baselines.py).
 How to run (the paper's budget is 20,000 episodes; 3 seeds in the paper):
     .venv/bin/python tuned_examples/gridworld_dqn.py --episodes 20000 --seed 0 [--num-env-runners 2]
 
-Results to expect (measured 2026-12-13, 2-core machine, 300 episodes, 2 env runners, seed 0):
-    evaluation collision rate 0.00 and success rate 0.00 — DQN stands still, as in the paper.
+Results to expect (measured 2026-12-13, 2-core machine, `make demo`: 800 episodes, 2 env runners,
+seed 0, 53 s): evaluation collision rate 0.00 and success rate 0.00 at every evaluation — DQN
+stands still, as in the paper. Longer runs: see docs/results-gridworld.md.
 """
 
 import argparse
