@@ -7,3 +7,15 @@ maths modules stay fast to import and test.
 from rllib_prefvec import envs  # noqa: F401  (registers the gymnasium envs)
 
 __version__ = "0.1.0"
+
+__all__ = ["PrefVeC", "PrefVeCConfig"]
+
+
+def __getattr__(name: str):
+    # PrefVeC and PrefVeCConfig import Ray; load them on first use so that `import rllib_prefvec`
+    # (and the pure maths modules under it) stay light.
+    if name in __all__:
+        from rllib_prefvec import prefvec
+
+        return getattr(prefvec, name)
+    raise AttributeError(f"module 'rllib_prefvec' has no attribute {name!r}")

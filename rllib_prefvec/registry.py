@@ -22,6 +22,8 @@ class EnvEntry:
         description: one line for ``--help``.
         eval_interval_episodes: default evaluation interval in training episodes (DESIGN §7).
         eval_episodes: default number of episodes per evaluation round.
+        static_curriculum: the paper's static curriculum (PrefVeC_S), one preference per task.
+        psi_output_activation: ψ output activation that suits the env's features.
     """
 
     name: str
@@ -29,6 +31,8 @@ class EnvEntry:
     description: str
     eval_interval_episodes: int = 500
     eval_episodes: int = 100
+    static_curriculum: tuple[tuple[float, ...], ...] = ()
+    psi_output_activation: str = "sigmoid"
 
 
 @dataclass(frozen=True)
@@ -58,10 +62,31 @@ ENVS: dict[str, EnvEntry] = {
         name="gridworld",
         gym_id="prefvec/GridWorld-v0",
         description="the paper's 10x10 GridWorld, w_T = [-1000, 1]",
+        static_curriculum=tuple((w1, 1.0) for w1 in (0.0, -2.0, -50.0, -100.0, -500.0, -1000.0)),
     ),
 }
 
 ALGORITHMS: dict[str, AlgorithmEntry] = {
+    "prefvec_d": AlgorithmEntry(
+        name="prefvec_d",
+        build_config="rllib_prefvec.variants:prefvec_d_config",
+        description="PrefVeC, dynamic curriculum (Eqs. 7-10), weighted PER",
+    ),
+    "prefvec_s": AlgorithmEntry(
+        name="prefvec_s",
+        build_config="rllib_prefvec.variants:prefvec_s_config",
+        description="PrefVeC, the paper's static curriculum, weighted PER",
+    ),
+    "fastrl": AlgorithmEntry(
+        name="fastrl",
+        build_config="rllib_prefvec.variants:fastrl_config",
+        description="successor features on w_T only (no curriculum), weighted PER",
+    ),
+    "prefvec_d_per": AlgorithmEntry(
+        name="prefvec_d_per",
+        build_config="rllib_prefvec.variants:prefvec_d_per_config",
+        description="PrefVeC, dynamic curriculum, unweighted PER (Eq. 13 ablation)",
+    ),
     "dqn": AlgorithmEntry(
         name="dqn",
         build_config="baselines.rllib_baselines:dqn_config",

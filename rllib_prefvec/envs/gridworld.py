@@ -71,6 +71,8 @@ class GridWorldEnv(PreferenceMixin, gym.Env):
     metadata = {"render_modes": ["ansi"], "render_fps": 4}
     feature_names = ("collision", "goal")
     target_preference = np.array([-1000.0, 1.0])
+    # Both features fire at most once, on the terminal step, so psi stays in [0, 1] (sigmoid is valid).
+    feature_max_discounted_sum = (1.0, 1.0)
 
     def __init__(
         self,

@@ -1,0 +1,21 @@
+"""Keys shared by the PrefVeC module, learner, algorithm and callbacks."""
+
+# Batch column: reward features phi of each transition (from the step out of s_t).
+PHI = "phi"
+
+# Forward-pass outputs of SuccessorFeaturesTorchModule.
+PSI = "psi"  # online psi of the active head at s, (B, A, d)
+PSI_TARGET_NEXT = "psi_target_next"  # target psi of the active head at s', (B, A, d)
+QF_PREDS = "qf_preds"  # psi_active(s) . w_active, (B, A) (RLlib's QNetAPI key)
+
+# Learner metrics.
+SF_LOSS_KEY = "sf_loss"
+PRIORITY_MEAN_KEY = "priority_mean"
+
+# Result keys (Tune flattens them to curriculum/task, curriculum/w, ...).
+CURRICULUM = "curriculum"
+CURRICULUM_TASK = "task"
+CURRICULUM_W = "w"
+CURRICULUM_CHANGED_FRACTION = "changed_fraction"
+
+CURRICULUM_MODES = ("dynamic", "static", "none")

@@ -1,0 +1,528 @@
+"""PrefVeC: successor features with a preference-vector curriculum, as an RLlib Algorithm.
+
+Szőke et al., "Adaptive Curriculum Learning with Successor Features for Imbalanced Compositional
+Reward Functions", RA-L 2024; DESIGN.md §4. The config extends DQN's (replay buffer, learning
+start, target sync) with a ``.curriculum()`` section; ``training_step`` collects episodes, does
+``updates_per_episode`` gradient updates per collected episode with weighted prioritized replay,
+and switches task when the current task's episode budget is spent.
+
+    from rllib_prefvec import PrefVeCConfig
+    config = (PrefVeCConfig()
+              .environment("prefvec/GridWorld-v0")
+              .curriculum(mode="dynamic", rho=0.1, max_tasks=6, budget_episodes=20_000)
+              .env_runners(num_env_runners=2))
+    algo = config.build_algo()
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Any, Dict, List, Optional, Sequence
+
+import gymnasium as gym
+import numpy as np
+from ray.rllib.algorithms.algorithm_config import NotProvided
+from ray.rllib.algorithms.dqn.dqn import DQN, DQNConfig
+from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+from ray.rllib.execution.rollout_ops import synchronous_parallel_sample
+from ray.rllib.utils.annotations import override
+from ray.rllib.utils.metrics import (
+    ENV_RUNNER_RESULTS,
+    ENV_RUNNER_SAMPLING_TIMER,
+    LEARNER_RESULTS,
+    LEARNER_UPDATE_TIMER,
+    NUM_ENV_STEPS_SAMPLED_LIFETIME,
+    NUM_EPISODES_LIFETIME,
+    REPLAY_BUFFER_ADD_DATA_TIMER,
+    REPLAY_BUFFER_SAMPLE_TIMER,
+    REPLAY_BUFFER_UPDATE_PRIOS_TIMER,
+    SYNCH_WORKER_WEIGHTS_TIMER,
+    TD_ERROR_KEY,
+    TIMERS,
+)
+from ray.rllib.utils.numpy import convert_to_numpy
+from ray.rllib.utils.replay_buffers.utils import update_priorities_in_episode_replay_buffer
+from ray.tune.registry import ENV_CREATOR, _global_registry
+
+from rllib_prefvec import curriculum as imc
+from rllib_prefvec.constants import (
+    CURRICULUM,
+    CURRICULUM_CHANGED_FRACTION,
+    CURRICULUM_MODES,
+    CURRICULUM_TASK,
+    CURRICULUM_W,
+)
+from rllib_prefvec.envs.tune_registration import register_tune_envs
+from rllib_prefvec.gpi import PRIORITY_MODES
+from rllib_prefvec.prefvec_loss import TD_LOSSES
+from rllib_prefvec.successor_features_module import OUTPUT_ACTIVATIONS
+
+register_tune_envs()  # so `.environment("prefvec/GridWorld-v0")` works inside Ray workers
+
+
+class PrefVeCConfig(DQNConfig):
+    """Configuration of PrefVeC; defaults are the paper's (§VII-A) and the authors' code's."""
+
+    def __init__(self, algo_class=None):
+        super().__init__(algo_class=algo_class or PrefVeC)
+        # Paper: Adam 1e-3, gamma 0.99, batch 128, PER 500k, target update every 10 updates.
+        self.lr = 1e-3
+        self.gamma = 0.99
+        self.train_batch_size = 128
+        self.grad_clip = None
+        self.target_network_update_freq = 10  # gradient steps here (DQN counts env steps)
+        self.n_step = 1
+        self.double_q = False
+        self.dueling = False
+        # Authors' code: PER alpha 0.9, beta 0.6; learning starts after 1,280 transitions.
+        self.replay_buffer_config = {
+            "type": "PrioritizedEpisodeReplayBuffer",
+            "capacity": 500_000,
+            "alpha": 0.9,
+            "beta": 0.6,
+        }
+        self.num_steps_sampled_before_learning_starts = 1280  # transitions in the current task's buffer
+        self.rollout_fragment_length = 16
+        self.min_sample_timesteps_per_iteration = 250
+        self.updates_per_episode = 10
+        self.updates_per_learner_call = 10
+        self.exploration_epsilon = (0.5, 0.01, 0.4)
+        self.psi_hiddens = [64, 32]
+        self.psi_output_activation = "sigmoid"
+        self.td_loss = "huber"
+        # Curriculum (DESIGN §4).
+        self.curriculum_mode = "dynamic"
+        self.target_preference: Optional[List[float]] = None
+        self.preferences: Optional[List[List[float]]] = None
+        self.rho = 0.1
+        self.max_tasks = 6
+        self.budget_episodes: Optional[int] = None
+        self.priority = "weighted"
+        self.curriculum_num_states = 10_000
+        self.curriculum_epsilon = imc.DEFAULT_EPSILON
+
+    def curriculum(
+        self,
+        *,
+        mode: str = NotProvided,
+        target_preference: Optional[Sequence[float]] = NotProvided,
+        preferences: Optional[Sequence[Sequence[float]]] = NotProvided,
+        rho: float = NotProvided,
+        max_tasks: int = NotProvided,
+        budget_episodes: Optional[int] = NotProvided,
+        priority: str = NotProvided,
+        num_states: int = NotProvided,
+        epsilon: float = NotProvided,
+    ) -> "PrefVeCConfig":
+        """The preference-vector curriculum.
+
+        Args:
+            mode: ``"dynamic"`` (PrefVeC_D, Eqs. 7-10), ``"static"`` (PrefVeC_S, the list in
+                ``preferences``) or ``"none"`` (FastRL: one task, w_T).
+            target_preference: w_T; default the env's ``target_preference``.
+            preferences: the static curriculum, one row of d weights per task, ending at w_T.
+            rho: fraction of visited states whose greedy action each dynamic step changes. Paper: 0.1.
+            max_tasks: number of tasks of the dynamic curriculum, the last one w_T. Paper: 6.
+            budget_episodes: total training budget in episodes, split evenly over the tasks.
+            priority: replay priority, ``"weighted"`` (wPER, Eq. 12) or ``"unweighted"`` (Eq. 13).
+            num_states: states sampled from the finished task's buffer for the dynamic rule (N_max).
+            epsilon: margin added to the dynamic step δ. Paper: 1e-3.
+        """
+        for name, value in [
+            ("curriculum_mode", mode),
+            ("target_preference", target_preference),
+            ("preferences", preferences),
+            ("rho", rho),
+            ("max_tasks", max_tasks),
+            ("budget_episodes", budget_episodes),
+            ("priority", priority),
+            ("curriculum_num_states", num_states),
+            ("curriculum_epsilon", epsilon),
+        ]:
+            if value is not NotProvided:
+                setattr(self, name, value)
+        return self
+
+    @override(DQNConfig)
+    def training(
+        self,
+        *,
+        updates_per_episode: int = NotProvided,
+        updates_per_learner_call: int = NotProvided,
+        exploration_epsilon: Sequence[float] = NotProvided,
+        psi_hiddens: Sequence[int] = NotProvided,
+        psi_output_activation: str = NotProvided,
+        td_loss: str = NotProvided,
+        **kwargs,
+    ) -> "PrefVeCConfig":
+        """DQN's training settings plus PrefVeC's own.
+
+        Args:
+            updates_per_episode: gradient updates per collected episode. Paper: 10.
+            updates_per_learner_call: minibatch updates done in one learner call (same replay
+                ratio; fewer calls amortize RLlib's per-call overhead). 1 is the paper's loop exactly.
+            exploration_epsilon: ``(start, end, fraction)``: ε decays linearly from start to end
+                over the first ``fraction`` of every task's episodes. Authors: (0.5, 0.01, 0.4).
+            psi_hiddens: hidden layer sizes of each ψ head. Paper: [64, 32].
+            psi_output_activation: ``"sigmoid"`` (paper) or ``"linear"``.
+            td_loss: ``"huber"`` or ``"mse"`` per feature.
+        """
+        super().training(**kwargs)
+        for name, value in [
+            ("updates_per_episode", updates_per_episode),
+            ("updates_per_learner_call", updates_per_learner_call),
+            ("exploration_epsilon", exploration_epsilon),
+            ("psi_hiddens", psi_hiddens),
+            ("psi_output_activation", psi_output_activation),
+            ("td_loss", td_loss),
+        ]:
+            if value is not NotProvided:
+                setattr(self, name, value)
+        return self
+
+    # What the curriculum resolves to.
+    def env_contract(self) -> Dict[str, Any]:
+        """``feature_names`` and ``target_preference`` of the configured env (built once, then closed)."""
+        if getattr(self, "_env_contract", None) is not None:
+            return self._env_contract
+        if self.env is None:
+            raise ValueError("PrefVeCConfig needs an env: call .environment('prefvec/GridWorld-v0') or similar")
+        if isinstance(self.env, str) and _global_registry.contains(ENV_CREATOR, self.env):
+            env = _global_registry.get(ENV_CREATOR, self.env)(dict(self.env_config))
+        elif isinstance(self.env, str):
+            env = gym.make(self.env, **dict(self.env_config))
+        else:
+            env = self.env(dict(self.env_config))
+        try:
+            base = env.unwrapped
+            missing = [a for a in ("feature_names", "target_preference") if not hasattr(base, a)]
+            if missing:
+                raise ValueError(
+                    f"env {self.env!r} lacks {missing}: PrefVeC needs the env contract of DESIGN.md §3 "
+                    "(info['phi'], feature_names, target_preference)"
+                )
+            return {
+                "feature_names": tuple(base.feature_names),
+                "target_preference": [float(x) for x in np.asarray(base.target_preference)],
+                "feature_max_discounted_sum": getattr(base, "feature_max_discounted_sum", None),
+            }
+        finally:
+            env.close()
+
+    def resolved_target_preference(self) -> np.ndarray:
+        """w_T: the configured one, else the env's."""
+        if self.target_preference is not None:
+            return np.asarray(self.target_preference, dtype=np.float64)
+        return np.asarray(self.env_contract()["target_preference"], dtype=np.float64)
+
+    def task_preferences(self) -> List[List[float]]:
+        """The preferences known before training: the static list, or task 1 (dynamic), or w_T (none)."""
+        target = self.resolved_target_preference()
+        if self.curriculum_mode == "static":
+            return [list(map(float, row)) for row in self.preferences]
+        if self.curriculum_mode == "dynamic" and self.max_tasks > 1:
+            return [list(map(float, imc.initial_preference(target)))]
+        return [list(map(float, target))]
+
+    @property
+    def num_tasks(self) -> int:
+        """K: heads allocated up front."""
+        if self.curriculum_mode == "static":
+            return len(self.preferences)
+        if self.curriculum_mode == "dynamic":
+            return int(self.max_tasks)
+        return 1
+
+    @override(DQNConfig)
+    def validate(self) -> None:
+        # Ours first: DQN's checks build the model config, which needs a valid curriculum.
+        self._validate_prefvec()
+        self._env_contract = self.env_contract()
+        super().validate()
+
+    def _validate_prefvec(self) -> None:
+        def fail(message: str):
+            raise ValueError(f"PrefVeCConfig: {message}")
+
+        if self.curriculum_mode not in CURRICULUM_MODES:
+            fail(f"curriculum(mode=...) must be one of {CURRICULUM_MODES}; got {self.curriculum_mode!r}")
+        if not (isinstance(self.rho, (int, float)) and 0.0 < self.rho <= 1.0):
+            fail(f"curriculum(rho=...) must be in (0, 1]; got {self.rho!r} (the paper uses 0.1)")
+        if not (isinstance(self.max_tasks, int) and self.max_tasks >= 1):
+            fail(f"curriculum(max_tasks=...) must be an integer >= 1; got {self.max_tasks!r}")
+        if self.priority not in PRIORITY_MODES:
+            fail(f"curriculum(priority=...) must be one of {PRIORITY_MODES}; got {self.priority!r}")
+        if self.curriculum_mode == "static" and not self.preferences:
+            fail("mode='static' needs curriculum(preferences=[w_1, ..., w_T]), one row per task")
+        if not (isinstance(self.budget_episodes, int) and self.budget_episodes >= 1):
+            fail(
+                "curriculum(budget_episodes=...) must be a positive integer: the total budget that the "
+                f"tasks split (the paper: 20,000 for GridWorld); got {self.budget_episodes!r}"
+            )
+        if self.budget_episodes < self.num_tasks:
+            fail(f"curriculum(budget_episodes={self.budget_episodes}) must give each of the {self.num_tasks} tasks an episode")
+        if not (isinstance(self.curriculum_num_states, int) and self.curriculum_num_states >= 1):
+            fail(f"curriculum(num_states=...) must be an integer >= 1; got {self.curriculum_num_states!r}")
+        if self.n_step != 1:
+            fail(f"n_step must be 1 (PrefVeC's SF targets are one-step); got {self.n_step}")
+        if self.psi_output_activation not in OUTPUT_ACTIVATIONS:
+            fail(f"training(psi_output_activation=...) must be one of {OUTPUT_ACTIVATIONS}")
+        if self.td_loss not in TD_LOSSES:
+            fail(f"training(td_loss=...) must be one of {TD_LOSSES}; got {self.td_loss!r}")
+        if not (isinstance(self.updates_per_episode, (int, float)) and self.updates_per_episode > 0):
+            fail(f"training(updates_per_episode=...) must be > 0; got {self.updates_per_episode!r}")
+        if not (isinstance(self.updates_per_learner_call, int) and self.updates_per_learner_call >= 1):
+            fail(f"training(updates_per_learner_call=...) must be an integer >= 1; got {self.updates_per_learner_call!r}")
+        start, end, fraction = self.exploration_epsilon
+        if not (0 <= end <= 1 and 0 <= start <= 1 and 0 < fraction <= 1):
+            fail(f"training(exploration_epsilon=(start, end, fraction)) needs ε in [0, 1], fraction in (0, 1]")
+
+        contract = self.env_contract()
+        names, d = contract["feature_names"], len(contract["feature_names"])
+        target = np.asarray(self.resolved_target_preference(), dtype=np.float64)
+        if target.shape != (d,):
+            fail(f"target_preference must have one weight per reward feature {names} (length {d}); got {target.tolist()}")
+        if not np.all(np.isfinite(target)):
+            fail(f"target_preference must be finite; got {target.tolist()}")
+        if not np.any(target):
+            fail("target_preference must not be all zeros: there would be nothing to learn")
+        if self.curriculum_mode == "static":
+            self._validate_static_list(target, names, fail)
+        if self.psi_output_activation == "sigmoid":
+            bounds = contract["feature_max_discounted_sum"]
+            if bounds is None or any(b > 1.0 for b in bounds):
+                message = (
+                    "psi_output_activation='sigmoid' keeps every ψ in [0, 1], but the env does not promise "
+                    f"that each feature's discounted sum stays at most 1 (feature_max_discounted_sum={bounds}); "
+                    "use .training(psi_output_activation='linear') for features that accumulate"
+                )
+                warnings.warn(message, stacklevel=3)
+
+    def _validate_static_list(self, target: np.ndarray, names, fail) -> None:
+        if self.preferences is None or len(self.preferences) == 0:
+            fail("mode='static' needs curriculum(preferences=[w_1, ..., w_T]), one row per task")
+        rows = [np.asarray(row, dtype=np.float64) for row in self.preferences]
+        for i, row in enumerate(rows):
+            if row.shape != target.shape:
+                fail(f"static preference {i} must have {len(names)} weights {names}; got {row.tolist()}")
+            if not np.all(np.isfinite(row)):
+                fail(f"static preference {i} must be finite; got {row.tolist()}")
+        if not np.array_equal(rows[-1], target):
+            fail(f"the static list must end at w_T = {target.tolist()}; it ends at {rows[-1].tolist()}")
+
+    @property
+    @override(DQNConfig)
+    def _model_config_auto_includes(self) -> Dict[str, Any]:
+        return super()._model_config_auto_includes | {
+            "num_tasks": self.num_tasks,
+            "target_preference": list(map(float, self.resolved_target_preference())),
+            "initial_preferences": self.task_preferences(),
+            "hiddens": list(self.psi_hiddens),
+            "output_activation": self.psi_output_activation,
+            "initial_epsilon": float(self.exploration_epsilon[0]),
+        }
+
+    @override(DQNConfig)
+    def get_default_rl_module_spec(self) -> RLModuleSpec:
+        from rllib_prefvec.successor_features_module import SuccessorFeaturesTorchModule
+
+        return RLModuleSpec(module_class=SuccessorFeaturesTorchModule, model_config=self.model_config)
+
+    @override(DQNConfig)
+    def get_default_learner_class(self):
+        from rllib_prefvec.prefvec_learner import PrefVeCTorchLearner
+
+        return PrefVeCTorchLearner
+
+
+class PrefVeC(DQN):
+    """The PrefVeC algorithm (paper §V-VI) on RLlib's new API stack."""
+
+    @classmethod
+    @override(DQN)
+    def get_default_config(cls) -> PrefVeCConfig:
+        return PrefVeCConfig()
+
+    @override(DQN)
+    def setup(self, config) -> None:
+        super().setup(config)
+        self._rng = np.random.default_rng(self.config.seed)
+        self._target = self.config.resolved_target_preference()
+        self._curriculum = {
+            "task": 0,
+            "preferences": self.config.task_preferences()[:1],
+            "task_start_episode": 0,
+            "episodes_seen": 0,
+            "update_credit": 0.0,
+            "changed_fraction": float("nan"),
+            "switch_episodes": [],
+        }
+        if self.config.curriculum_mode == "static":
+            self._curriculum["preferences"] = self.config.task_preferences()
+
+    # One training step: sample, learn, maybe switch task.
+    @override(DQN)
+    def training_step(self) -> None:
+        config = self.config
+        with self.metrics.log_time((TIMERS, ENV_RUNNER_SAMPLING_TIMER)):
+            episodes, env_runner_results = synchronous_parallel_sample(
+                worker_set=self.env_runner_group,
+                concat=True,
+                sample_timeout_s=config.sample_timeout_s,
+                _uses_new_env_runners=True,
+                _return_metrics=True,
+            )
+        self.metrics.aggregate(env_runner_results, key=ENV_RUNNER_RESULTS)
+        with self.metrics.log_time((TIMERS, REPLAY_BUFFER_ADD_DATA_TIMER)):
+            self.local_replay_buffer.add(episodes)
+
+        episodes_total = int(self.metrics.peek((ENV_RUNNER_RESULTS, NUM_EPISODES_LIFETIME), default=0))
+        env_steps = int(self.metrics.peek((ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME), default=0))
+        state = self._curriculum
+        new_episodes = episodes_total - state["episodes_seen"]
+        state["episodes_seen"] = episodes_total
+
+        # Learning (re)starts once the task's own buffer holds enough transitions (it is new at each switch).
+        if self.local_replay_buffer.get_num_timesteps() >= config.num_steps_sampled_before_learning_starts:
+            state["update_credit"] += config.updates_per_episode * new_episodes
+            while state["update_credit"] >= 1.0:
+                num_updates = min(int(state["update_credit"]), config.updates_per_learner_call)
+                self._learn(num_updates, env_steps)
+                state["update_credit"] -= num_updates
+
+        self._advance_curriculum(episodes_total)
+        self._set_exploration_epsilon(episodes_total)
+        with self.metrics.log_time((TIMERS, SYNCH_WORKER_WEIGHTS_TIMER)):
+            self.env_runner_group.sync_weights(from_worker_or_learner_group=self.learner_group, inference_only=True)
+        self._log_curriculum()
+
+    def _learn(self, num_updates: int, env_steps: int) -> None:
+        """``num_updates`` minibatch updates in one learner call, then the replay priorities."""
+        config = self.config
+        with self.metrics.log_time((TIMERS, REPLAY_BUFFER_SAMPLE_TIMER)):
+            replayed = self.local_replay_buffer.sample(
+                num_items=num_updates * config.train_batch_size,
+                n_step=1,
+                gamma=config.gamma,
+                beta=config.replay_buffer_config.get("beta"),
+                include_infos=True,
+            )
+        with self.metrics.log_time((TIMERS, LEARNER_UPDATE_TIMER)):
+            learner_results = self.learner_group.update(
+                episodes=replayed,
+                timesteps={NUM_ENV_STEPS_SAMPLED_LIFETIME: env_steps},
+                minibatch_size=config.train_batch_size,
+                num_epochs=1,
+                shuffle_batch_per_epoch=False,
+            )
+            priorities = {}
+            for result in learner_results:
+                for module_id, module_results in result.items():
+                    if TD_ERROR_KEY in module_results:
+                        values = convert_to_numpy(module_results.pop(TD_ERROR_KEY).peek())
+                        priorities[module_id] = {TD_ERROR_KEY: np.concatenate([np.atleast_1d(v) for v in values])}
+            self.metrics.aggregate(learner_results, key=LEARNER_RESULTS)
+        with self.metrics.log_time((TIMERS, REPLAY_BUFFER_UPDATE_PRIOS_TIMER)):
+            update_priorities_in_episode_replay_buffer(replay_buffer=self.local_replay_buffer, td_errors=priorities)
+
+    # Curriculum.
+    def task_end_episode(self, task: int) -> float:
+        """Episode count at which ``task`` ends; the final task never ends."""
+        if task >= self.config.num_tasks - 1:
+            return math.inf
+        return round((task + 1) * self.config.budget_episodes / self.config.num_tasks)
+
+    def _advance_curriculum(self, episodes_total: int) -> None:
+        state = self._curriculum
+        task, w_now = state["task"], np.asarray(state["preferences"][state["task"]])
+        if np.array_equal(w_now, self._target) or episodes_total < self.task_end_episode(task):
+            return
+        observations = self._sample_buffer_observations(self.config.curriculum_num_states)
+        psi = None
+        if len(observations):
+            psi = self._on_learners(lambda learner, obs=observations: learner.active_psi(obs))[0]
+        next_task = task + 1
+        if self.config.curriculum_mode == "static":
+            w_next = np.asarray(state["preferences"][next_task], dtype=np.float64)
+        elif next_task == self.config.num_tasks - 1:
+            w_next = self._target.copy()  # the last allowed task is always w_T
+        elif psi is None:
+            # No visited states to measure: like the rule when too few states can switch.
+            group = imc.current_group(w_now, self._target)
+            w_next = w_now.copy()
+            w_next[group] = self._target[group]
+        else:
+            w_next = imc.next_preference(psi, w_now, self._target, self.config.rho, self.config.curriculum_epsilon)
+        state["changed_fraction"] = (
+            float("nan") if psi is None else float(np.mean(np.argmax(psi @ w_next, -1) != np.argmax(psi @ w_now, -1)))
+        )
+
+        w_list = [float(x) for x in w_next]
+        self._on_learners(lambda learner, t=next_task, w=w_list: learner.switch_task(t, w))
+        if self.config.curriculum_mode != "static":
+            state["preferences"].append(w_list)
+        state["task"] = next_task
+        state["task_start_episode"] = episodes_total
+        state["switch_episodes"].append(episodes_total)
+        # A fresh buffer: the new task's transitions only (DESIGN §8: it has no clear()).
+        self.local_replay_buffer = self._create_local_replay_buffer_if_necessary(self.config)
+
+    def _sample_buffer_observations(self, max_states: int) -> np.ndarray:
+        """Observations of up to ``max_states`` timesteps drawn uniformly from the replay buffer.
+
+        Reads the stored episodes directly: ``sample()`` is prioritized and would reset the
+        indices that the next priority update relies on.
+        """
+        episodes = list(self.local_replay_buffer.episodes)
+        lengths = np.array([len(episode) for episode in episodes])
+        ends = np.cumsum(lengths)
+        count = min(max_states, int(ends[-1])) if len(ends) else 0
+        if count == 0:
+            return np.zeros((0,), dtype=np.float32)
+        flat = self._rng.choice(int(ends[-1]), size=count, replace=False)
+        which = np.searchsorted(ends, flat, side="right")
+        offsets = flat - (ends[which] - lengths[which])
+        return np.stack([np.asarray(episodes[e].get_observations(int(t)), dtype=np.float32) for e, t in zip(which, offsets)])
+
+    def _on_learners(self, func) -> List[Any]:
+        """``func(learner)`` on every learner (local or remote); raises the first error."""
+        values = []
+        for call in self.learner_group.foreach_learner(func):
+            if not call.ok:
+                raise call.get()
+            values.append(call.get())
+        return values
+
+    def _set_exploration_epsilon(self, episodes_total: int) -> None:
+        start, end, fraction = self.config.exploration_epsilon
+        task_budget = self.config.budget_episodes / self.config.num_tasks
+        progress = (episodes_total - self._curriculum["task_start_episode"]) / (fraction * task_budget)
+        epsilon = start + (end - start) * min(1.0, max(0.0, progress))
+        self._on_learners(lambda learner, e=epsilon: learner.set_epsilon(e))
+
+    def _log_curriculum(self) -> None:
+        state = self._curriculum
+        names = self.config.env_contract()["feature_names"]
+        w = state["preferences"][state["task"]]
+        self.metrics.log_value((CURRICULUM, CURRICULUM_TASK), state["task"], reduce="item")
+        for name, value in zip(names, w):
+            self.metrics.log_value((CURRICULUM, CURRICULUM_W, name), float(value), reduce="item")
+        self.metrics.log_value((CURRICULUM, CURRICULUM_CHANGED_FRACTION), state["changed_fraction"], reduce="item")
+
+    def curriculum_state(self) -> Dict[str, Any]:
+        """A copy of the curriculum bookkeeping: task, preferences, switch points."""
+        return {key: (list(value) if isinstance(value, list) else value) for key, value in self._curriculum.items()}
+
+    # Checkpoints carry the curriculum bookkeeping besides the module buffers.
+    @override(DQN)
+    def get_state(self, *args, **kwargs) -> Dict[str, Any]:
+        state = super().get_state(*args, **kwargs)
+        state["prefvec_curriculum"] = self.curriculum_state()
+        return state
+
+    @override(DQN)
+    def set_state(self, state: Dict[str, Any]) -> None:
+        super().set_state(state)
+        if "prefvec_curriculum" in state:
+            self._curriculum = dict(state["prefvec_curriculum"])

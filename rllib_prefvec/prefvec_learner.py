@@ -1,0 +1,146 @@
+"""The PrefVeC learner: SF TD loss on the active head, wPER priorities, target sync, task switches.
+
+Only the active head receives gradients. Frozen heads stay bit-identical because their gradients
+are exactly zero and the optimizer state is cleared at every switch, so Adam has no momentum that
+could keep moving them.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Dict, Sequence
+
+import numpy as np
+import torch
+from ray.rllib.connectors.common.add_observations_from_episodes_to_batch import (
+    AddObservationsFromEpisodesToBatch,
+)
+from ray.rllib.connectors.connector_v2 import ConnectorV2
+from ray.rllib.connectors.learner.add_next_observations_from_episodes_to_train_batch import (
+    AddNextObservationsFromEpisodesToTrainBatch,
+)
+from ray.rllib.core import DEFAULT_MODULE_ID
+from ray.rllib.core.columns import Columns
+from ray.rllib.core.learner.torch.torch_learner import TorchLearner
+from ray.rllib.core.learner.utils import update_target_network
+from ray.rllib.core.rl_module.apis import TargetNetworkAPI
+from ray.rllib.utils.annotations import override
+from ray.rllib.utils.metrics import NUM_TARGET_UPDATES, TD_ERROR_KEY
+from ray.rllib.utils.typing import ModuleID
+
+from rllib_prefvec.constants import PHI, PRIORITY_MEAN_KEY, PSI, PSI_TARGET_NEXT, SF_LOSS_KEY
+from rllib_prefvec.gpi import sf_priorities
+from rllib_prefvec.prefvec_loss import successor_features_td_loss
+
+
+class AddPhiFromEpisodesToTrainBatch(ConnectorV2):
+    """Adds each transition's reward features ``phi`` to the train batch.
+
+    ``phi`` of transition t (s_t, a_t → s_{t+1}) is in the info emitted by that step, i.e. the
+    info stored beside observation t+1 — the same offset as ``Columns.NEXT_OBS``. The info beside
+    observation t belongs to the step *into* s_t (DESIGN.md §8: the easiest bug to make).
+    """
+
+    @override(ConnectorV2)
+    def __call__(self, *, rl_module, batch: Dict[str, Any], episodes, explore=None, shared_data=None, **kwargs):
+        if PHI in batch:
+            return batch
+        for episode in self.single_agent_episode_iterator(episodes, agents_that_stepped_only=False):
+            infos = episode.get_infos(slice(1, len(episode) + 1))
+            self.add_n_batch_items(
+                batch,
+                PHI,
+                items_to_add=[np.asarray(info["phi"], dtype=np.float32) for info in infos],
+                num_items=len(episode),
+                single_agent_episode=episode,
+            )
+        return batch
+
+
+class PrefVeCTorchLearner(TorchLearner):
+    """Learner of PrefVeC; one module (the ψ-network), hard target syncs every N gradient steps."""
+
+    @override(TorchLearner)
+    def build(self) -> None:
+        super().build()
+        self.module.foreach_module(
+            lambda mid, module: module.make_target_networks() if isinstance(module, TargetNetworkAPI) else None
+        )
+        self._learner_connector.insert_after(
+            AddObservationsFromEpisodesToBatch, AddNextObservationsFromEpisodesToTrainBatch()
+        )
+        self._learner_connector.insert_after(
+            AddNextObservationsFromEpisodesToTrainBatch, AddPhiFromEpisodesToTrainBatch()
+        )
+        self._gradient_steps = 0
+        self._gradient_steps_at_last_sync = 0
+
+    @override(TorchLearner)
+    def compute_loss_for_module(self, *, module_id: ModuleID, config, batch: Dict[str, Any], fwd_out: Dict[str, Any]):
+        module = self.module[module_id].unwrapped()
+        w = module.preferences[module.active_task]
+        loss, td = successor_features_td_loss(
+            psi=fwd_out[PSI],
+            actions=batch[Columns.ACTIONS],
+            phi=batch[PHI],
+            psi_target_next=fwd_out[PSI_TARGET_NEXT],
+            terminateds=batch[Columns.TERMINATEDS],
+            w=w,
+            gamma=config.gamma,
+            weights=batch.get("weights"),
+            td_loss=config.td_loss,
+        )
+        priorities = sf_priorities(td, w, mode=config.priority)
+        self._gradient_steps += 1
+        # RLlib's replay-buffer update reads the priorities from where DQN logs its TD errors.
+        self.metrics.log_value(key=(module_id, TD_ERROR_KEY), value=priorities, reduce="item_series")
+        self.metrics.log_dict(
+            {SF_LOSS_KEY: loss, PRIORITY_MEAN_KEY: priorities.mean()}, key=module_id, window=1
+        )
+        return loss
+
+    @override(TorchLearner)
+    def after_gradient_based_update(self, *, timesteps: Dict[str, Any]) -> None:
+        """Hard-syncs the target network every ``target_network_update_freq`` gradient steps."""
+        super().after_gradient_based_update(timesteps=timesteps)
+        interval = self.config.target_network_update_freq
+        if self._gradient_steps - self._gradient_steps_at_last_sync >= interval:
+            self.sync_target_networks()
+            self._gradient_steps_at_last_sync = self._gradient_steps
+
+    def sync_target_networks(self) -> None:
+        """Copy every online network into its target (tau = 1)."""
+        for module_id, module in self.module._rl_modules.items():
+            for online, target in module.unwrapped().get_target_network_pairs():
+                update_target_network(main_net=online, target_net=target, tau=1.0)
+            self.metrics.log_value((module_id, NUM_TARGET_UPDATES), 1, reduce="lifetime_sum")
+
+    # Curriculum support, called by the algorithm through `learner_group.foreach_learner`.
+    def switch_task(self, task: int, preference: Sequence[float]) -> None:
+        """Start ``task``: copy the previous head (online and target), fresh optimizer state, target synced."""
+        module = self.module[DEFAULT_MODULE_ID].unwrapped()
+        module.start_task(task, preference)
+        for optimizer in self._named_optimizers.values():
+            optimizer.state.clear()
+        self.sync_target_networks()
+        self._gradient_steps_at_last_sync = self._gradient_steps
+
+    def set_epsilon(self, epsilon: float) -> None:
+        """Set the exploration ε held in the module (reaches env runners with the next weight sync)."""
+        self.module[DEFAULT_MODULE_ID].unwrapped().set_epsilon(epsilon)
+
+    @torch.no_grad()
+    def active_psi(self, observations: np.ndarray) -> np.ndarray:
+        """Online ψ of the active head on a batch of observations, (N, A, d) as numpy."""
+        module = self.module[DEFAULT_MODULE_ID].unwrapped()
+        obs = torch.as_tensor(observations, dtype=torch.float32, device=self._device)
+        return module.active_psi(obs).cpu().numpy()
+
+    def curriculum_state(self) -> Dict[str, Any]:
+        """The module's curriculum buffers as plain Python values."""
+        module = self.module[DEFAULT_MODULE_ID].unwrapped()
+        return {
+            "active_task": int(module.active_task),
+            "preferences": module.preferences.cpu().numpy().tolist(),
+            "epsilon": float(module.epsilon),
+        }
+

@@ -1,0 +1,190 @@
+"""The successor-features RLModule of PrefVeC: K task heads ψ_k(s, ·) ∈ R^{A×d} in one network.
+
+All K heads exist from the start (RLlib syncs weights with ``strict=False``, so a head added later
+would silently never reach the env runners) and are evaluated in one batched op: the weights of
+each layer are stacked along a leading task axis and applied with ``bmm``, so GPI over K heads
+costs about one forward pass.
+
+The curriculum state lives in module buffers — active task, every task's preference, the target
+preference and the exploration ε — so env runners, evaluation runners and checkpoints always
+agree with the learner after a weight sync.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Dict, List, Sequence, Tuple
+
+import numpy as np
+import torch
+from ray.rllib.core.columns import Columns
+from ray.rllib.core.learner.utils import make_target_network
+from ray.rllib.core.rl_module.apis import InferenceOnlyAPI, QNetAPI, TargetNetworkAPI
+from ray.rllib.core.rl_module.rl_module import RLModule
+from ray.rllib.core.rl_module.torch.torch_rl_module import TorchRLModule
+from ray.rllib.utils.annotations import override
+from torch import nn
+
+from rllib_prefvec.constants import PSI, PSI_TARGET_NEXT, QF_PREDS
+from rllib_prefvec.gpi import gpi_actions
+
+OUTPUT_ACTIVATIONS = ("sigmoid", "linear")
+
+
+class StackedMLP(nn.Module):
+    """``num_heads`` MLPs of identical shape, evaluated together with batched matrix products.
+
+    Args:
+        num_heads: number of independent MLPs (tasks).
+        layer_sizes: input size, hidden sizes and output size, e.g. ``[300, 64, 32, 10]``.
+    """
+
+    def __init__(self, num_heads: int, layer_sizes: Sequence[int]):
+        super().__init__()
+        self.num_heads = num_heads
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for fan_in, fan_out in zip(layer_sizes[:-1], layer_sizes[1:]):
+            # nn.Linear's default initialisation, drawn independently for every head.
+            bound = 1.0 / math.sqrt(fan_in)
+            self.weights.append(nn.Parameter(torch.empty(num_heads, fan_in, fan_out).uniform_(-bound, bound)))
+            self.biases.append(nn.Parameter(torch.empty(num_heads, fan_out).uniform_(-bound, bound)))
+
+    def forward(self, x: torch.Tensor, heads: slice | int = slice(None)) -> torch.Tensor:
+        """Outputs of the selected heads: (H, B, out) for a slice, (B, out) for one head index."""
+        if isinstance(heads, int):
+            return self.forward(x, slice(heads, heads + 1))[0]
+        hidden = x.unsqueeze(0).expand(len(range(self.num_heads)[heads]), *x.shape)
+        last = len(self.weights) - 1
+        for layer, (weight, bias) in enumerate(zip(self.weights, self.biases)):
+            hidden = torch.baddbmm(bias[heads].unsqueeze(1), hidden, weight[heads])
+            if layer < last:
+                hidden = torch.relu(hidden)
+        return hidden
+
+    @torch.no_grad()
+    def copy_head(self, source: int, destination: int) -> None:
+        """Overwrite head ``destination`` with head ``source``."""
+        for parameter in [*self.weights, *self.biases]:
+            parameter[destination].copy_(parameter[source])
+
+
+class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnlyAPI, QNetAPI):
+    """ψ-network of PrefVeC (paper §VI): MLP per task, output (A, d), sigmoid or linear.
+
+    ``model_config`` keys (PrefVeCConfig fills them):
+        num_tasks: K, the number of heads.
+        target_preference: w_T, length d.
+        initial_preferences: preferences known up front (the static list, or task 1), rows of d.
+        hiddens: hidden layer sizes; paper ``[64, 32]``.
+        output_activation: ``"sigmoid"`` (paper; needs every discounted feature sum in [0, 1])
+            or ``"linear"``.
+        initial_epsilon: exploration ε before the algorithm sets it; paper 0.5.
+    """
+
+    framework: str = "torch"
+
+    @override(RLModule)
+    def setup(self):
+        config = self.model_config
+        self.num_tasks = int(config["num_tasks"])
+        target = torch.as_tensor(config["target_preference"], dtype=torch.float32)
+        self.num_features = int(target.shape[0])
+        self.num_actions = int(self.action_space.n)
+        self.output_activation = config.get("output_activation", "sigmoid")
+        if self.output_activation not in OUTPUT_ACTIVATIONS:
+            raise ValueError(f"output_activation must be one of {OUTPUT_ACTIVATIONS}; got {self.output_activation!r}")
+        obs_size = int(np.prod(self.observation_space.shape))
+        hiddens = list(config.get("hiddens", [64, 32]))
+        self.psi_net = StackedMLP(self.num_tasks, [obs_size, *hiddens, self.num_actions * self.num_features])
+
+        preferences = torch.zeros(self.num_tasks, self.num_features)
+        known = torch.as_tensor(np.asarray(config["initial_preferences"], dtype=np.float32))
+        preferences[: len(known)] = known
+        self.register_buffer("active_task", torch.tensor(0, dtype=torch.int64))
+        self.register_buffer("preferences", preferences)
+        self.register_buffer("target_preference", target)
+        self.register_buffer("epsilon", torch.tensor(float(config.get("initial_epsilon", 0.5))))
+
+    # Successor features.
+    def _psi_from(self, net: StackedMLP, obs: torch.Tensor, heads: slice | int) -> torch.Tensor:
+        out = net(obs.reshape(obs.shape[0], -1).float(), heads)
+        out = out.reshape(*out.shape[:-1], self.num_actions, self.num_features)
+        return torch.sigmoid(out) if self.output_activation == "sigmoid" else out
+
+    def psi(self, obs: torch.Tensor) -> torch.Tensor:
+        """Online successor features of all K heads, shape (K, B, A, d)."""
+        return self._psi_from(self.psi_net, obs, slice(None))
+
+    def active_psi(self, obs: torch.Tensor) -> torch.Tensor:
+        """Online successor features of the active head, shape (B, A, d)."""
+        return self._psi_from(self.psi_net, obs, int(self.active_task))
+
+    def gpi_actions(self, obs: torch.Tensor, w: torch.Tensor | None = None) -> torch.Tensor:
+        """GPI actions over heads 0..active under ``w`` (default ``w_T``; any w is GPE, Eq. 4)."""
+        heads = slice(0, int(self.active_task) + 1)
+        psi = self._psi_from(self.psi_net, obs, heads)
+        return gpi_actions(psi, self.target_preference if w is None else w)
+
+    # RLlib forward passes.
+    @override(RLModule)
+    def _forward_inference(self, batch: Dict[str, Any], **kwargs) -> Dict[str, Any]:
+        return {Columns.ACTIONS: self.gpi_actions(batch[Columns.OBS])}
+
+    @override(RLModule)
+    def _forward_exploration(self, batch: Dict[str, Any], t: int = 0, **kwargs) -> Dict[str, Any]:
+        q = self.compute_q_values(batch)[QF_PREDS]
+        greedy = q.argmax(dim=-1)
+        random = torch.randint(self.num_actions, greedy.shape, device=greedy.device)
+        explore = torch.rand(greedy.shape, device=greedy.device) < self.epsilon
+        return {Columns.ACTIONS: torch.where(explore, random, greedy)}
+
+    @override(RLModule)
+    def _forward_train(self, batch: Dict[str, Any], **kwargs) -> Dict[str, Any]:
+        if self.inference_only:
+            raise RuntimeError("an inference-only SuccessorFeaturesTorchModule cannot be trained")
+        task = int(self.active_task)
+        out = {PSI: self._psi_from(self.psi_net, batch[Columns.OBS], task)}
+        with torch.no_grad():
+            out[PSI_TARGET_NEXT] = self._psi_from(self._target_psi_net, batch[Columns.NEXT_OBS], task)
+        return out
+
+    @override(QNetAPI)
+    def compute_q_values(self, batch: Dict[str, Any]) -> Dict[str, Any]:
+        """Q of the active task, ``ψ_active(s, ·)·w_active``, shape (B, A)."""
+        task = int(self.active_task)
+        return {QF_PREDS: self.active_psi(batch[Columns.OBS]) @ self.preferences[task]}
+
+    # Target network and inference-only copies.
+    @override(TargetNetworkAPI)
+    def make_target_networks(self) -> None:
+        self._target_psi_net = make_target_network(self.psi_net)
+
+    @override(TargetNetworkAPI)
+    def get_target_network_pairs(self) -> List[Tuple[nn.Module, nn.Module]]:
+        return [(self.psi_net, self._target_psi_net)]
+
+    @override(TargetNetworkAPI)
+    def forward_target(self, batch: Dict[str, Any]) -> Dict[str, Any]:
+        return {PSI: self._psi_from(self._target_psi_net, batch[Columns.OBS], int(self.active_task))}
+
+    @override(InferenceOnlyAPI)
+    def get_non_inference_attributes(self) -> List[str]:
+        return ["_target_psi_net"]
+
+    # Curriculum state, changed only by the learner (then synced to the env runners).
+    @torch.no_grad()
+    def start_task(self, task: int, preference: Sequence[float]) -> None:
+        """Make ``task`` active with ``preference``, initialised from the previous head (online and target)."""
+        if not 0 < task < self.num_tasks:
+            raise ValueError(f"task must be in [1, {self.num_tasks - 1}]; got {task}")
+        previous = int(self.active_task)
+        self.psi_net.copy_head(previous, task)
+        self._target_psi_net.copy_head(previous, task)
+        self.preferences[task] = torch.as_tensor(np.asarray(preference, dtype=np.float32))
+        self.active_task.fill_(task)
+
+    @torch.no_grad()
+    def set_epsilon(self, epsilon: float) -> None:
+        """Exploration ε used by ``forward_exploration``."""
+        self.epsilon.fill_(float(epsilon))

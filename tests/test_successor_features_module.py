@@ -1,0 +1,128 @@
+"""SuccessorFeaturesTorchModule: batched heads, GPI over heads 0..active, exploration, task start."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from ray.rllib.core.columns import Columns
+
+from rllib_prefvec.constants import PSI, PSI_TARGET_NEXT
+from rllib_prefvec.gpi import gpi_actions
+from rllib_prefvec.successor_features_module import SuccessorFeaturesTorchModule
+
+OBS, A, D, K = 6, 3, 2, 4
+
+
+def make_module(output_activation="sigmoid", inference_only=False):
+    torch.manual_seed(0)
+    module = SuccessorFeaturesTorchModule(
+        observation_space=gym.spaces.Box(0.0, 1.0, (OBS,), np.float32),
+        action_space=gym.spaces.Discrete(A),
+        inference_only=inference_only,
+        model_config={
+            "num_tasks": K,
+            "target_preference": [-1000.0, 1.0],
+            "initial_preferences": [[0.0, 1.0]],
+            "hiddens": [8, 5],
+            "output_activation": output_activation,
+            "initial_epsilon": 0.5,
+        },
+    )
+    if not inference_only:
+        module.make_target_networks()  # as the learner does; env runners have no target net
+    return module
+
+
+def reference_psi(module, obs, head):
+    """ψ of one head with plain per-layer matmuls, independent of the batched implementation."""
+    x = obs
+    layers = list(zip(module.psi_net.weights, module.psi_net.biases))
+    for i, (weight, bias) in enumerate(layers):
+        x = x @ weight[head] + bias[head]
+        if i < len(layers) - 1:
+            x = torch.relu(x)
+    out = x.reshape(len(obs), A, D)
+    return torch.sigmoid(out) if module.output_activation == "sigmoid" else out
+
+
+@pytest.mark.parametrize("activation", ["sigmoid", "linear"])
+def test_batched_heads_equal_each_head_alone(activation):
+    module = make_module(activation)
+    obs = torch.rand(7, OBS)
+    psi = module.psi(obs)
+    assert psi.shape == (K, 7, A, D)
+    for head in range(K):
+        torch.testing.assert_close(psi[head], reference_psi(module, obs, head))
+    if activation == "sigmoid":
+        assert psi.min() > 0 and psi.max() < 1
+
+
+def test_heads_start_different_and_start_task_copies_online_and_target():
+    module = make_module()
+    obs = torch.rand(5, OBS)
+    assert not torch.allclose(module.psi(obs)[0], module.psi(obs)[1])
+    with torch.no_grad():
+        module.psi_net.weights[0][0].add_(0.1)  # head 0 trained; target not yet synced
+    module.start_task(1, [-2.0, 1.0])
+    psi = module.psi(obs)
+    torch.testing.assert_close(psi[1], psi[0])
+    target = module._psi_from(module._target_psi_net, obs, slice(None))
+    torch.testing.assert_close(target[1], target[0])
+    assert int(module.active_task) == 1 and module.preferences[1].tolist() == [-2.0, 1.0]
+    with pytest.raises(ValueError):
+        module.start_task(K, [0.0, 1.0])
+
+
+def test_gpi_inference_uses_exactly_heads_zero_to_active():
+    module = make_module(output_activation="linear")
+    # Head k values only action k % A, with goal feature k + 1 (no collision): under w_T the GPI
+    # action over heads 0..active is that of the highest head included, i.e. active % A.
+    with torch.no_grad():
+        module.psi_net.weights[-1].zero_()
+        module.psi_net.biases[-1].zero_()
+        for head in range(K):
+            module.psi_net.biases[-1][head].view(A, D)[head % A, 1] = head + 1.0
+    obs = torch.rand(16, OBS)
+    for active in range(K):
+        module.active_task.fill_(active)
+        actions = module.forward_inference({Columns.OBS: obs})[Columns.ACTIONS]
+        assert actions.tolist() == [active % A] * 16
+        assert torch.equal(actions, gpi_actions(module.psi(obs)[: active + 1], module.target_preference))
+
+
+def test_exploration_is_epsilon_greedy_on_the_active_head_under_its_preference():
+    module = make_module(output_activation="linear")
+    obs = torch.rand(2000, OBS)
+    module.start_task(1, [-3.0, 1.0])
+    greedy = (module.psi(obs)[1] @ torch.tensor([-3.0, 1.0])).argmax(-1)
+    module.set_epsilon(0.0)
+    assert torch.equal(module.forward_exploration({Columns.OBS: obs}, t=0)[Columns.ACTIONS], greedy)
+    module.set_epsilon(1.0)
+    actions = module.forward_exploration({Columns.OBS: obs}, t=0)[Columns.ACTIONS]
+    counts = torch.bincount(actions, minlength=A).float() / len(actions)
+    assert torch.all((counts - 1 / A).abs() < 0.05)  # uniform random
+
+
+def test_train_forward_returns_active_head_psi_and_target_next_psi():
+    module = make_module()
+    module.start_task(2, [-5.0, 1.0])
+    obs, next_obs = torch.rand(4, OBS), torch.rand(4, OBS)
+    out = module.forward_train({Columns.OBS: obs, Columns.NEXT_OBS: next_obs})
+    torch.testing.assert_close(out[PSI], module.psi(obs)[2])
+    assert not out[PSI_TARGET_NEXT].requires_grad
+    torch.testing.assert_close(out[PSI_TARGET_NEXT], module._psi_from(module._target_psi_net, next_obs, 2))
+
+
+def test_curriculum_state_is_in_the_state_dict_and_target_net_is_not_inference_state():
+    module = make_module()
+    module.start_task(1, [-7.0, 1.0])
+    module.set_epsilon(0.25)
+    state = module.get_state(inference_only=True)
+    assert int(state["active_task"]) == 1 and float(state["epsilon"]) == 0.25
+    assert np.allclose(state["preferences"][1], [-7.0, 1.0])
+    assert not any(key.startswith("_target_psi_net") for key in state)
+    runner_copy = make_module(inference_only=True)
+    runner_copy.set_state(state)
+    assert int(runner_copy.active_task) == 1 and float(runner_copy.epsilon) == 0.25
+    obs = torch.rand(3, OBS)
+    torch.testing.assert_close(runner_copy.psi(obs), module.psi(obs))
