@@ -201,3 +201,20 @@ class ProgressPrinter(tune.Callback):
 
     def on_trial_error(self, iteration, trials, trial, **info):
         print(f"[{trial}] FAILED (details below; trial folder {trial.local_path})", flush=True)
+
+
+def tuned_example_main(*, env: str, algo: str, default_episodes: int, description: str) -> int:
+    """Command line of the scripts in ``tuned_examples/``: one ``run_training`` with their defaults."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--episodes", type=int, default=default_episodes, help=f"budget (default {default_episodes})")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--num-env-runners", type=int, default=0)
+    parser.add_argument("--storage", default="prefvec_results")
+    parser.add_argument("--address", default=None)
+    args = parser.parse_args()
+    outcome = run_training(env=env, algo=algo, episodes=args.episodes, seed=args.seed,
+                           num_env_runners=args.num_env_runners, storage=args.storage, address=args.address)
+    print(f"results: {outcome.trial_path}")
+    return 1 if outcome.error else 0

@@ -86,6 +86,7 @@ class PrefVeCConfig(DQNConfig):
         self.rollout_fragment_length = 16
         self.min_sample_timesteps_per_iteration = 250
         self.updates_per_episode = 10
+        self.updates_per_env_step: Optional[float] = None
         self.updates_per_learner_call = 10
         self.exploration_epsilon = (0.5, 0.01, 0.4)
         self.psi_hiddens = [64, 32]
@@ -149,6 +150,7 @@ class PrefVeCConfig(DQNConfig):
         self,
         *,
         updates_per_episode: int = NotProvided,
+        updates_per_env_step: Optional[float] = NotProvided,
         updates_per_learner_call: int = NotProvided,
         exploration_epsilon: Sequence[float] = NotProvided,
         psi_hiddens: Sequence[int] = NotProvided,
@@ -160,6 +162,8 @@ class PrefVeCConfig(DQNConfig):
 
         Args:
             updates_per_episode: gradient updates per collected episode. Paper: 10.
+            updates_per_env_step: if set, gradient updates per sampled env step instead (DQN's
+                replay ratio, for like-for-like comparisons); None uses ``updates_per_episode``.
             updates_per_learner_call: minibatch updates done in one learner call (same replay
                 ratio; fewer calls amortize RLlib's per-call overhead). 1 is the paper's loop exactly.
             exploration_epsilon: ``(start, end, fraction)``: ε decays linearly from start to end
@@ -171,6 +175,7 @@ class PrefVeCConfig(DQNConfig):
         super().training(**kwargs)
         for name, value in [
             ("updates_per_episode", updates_per_episode),
+            ("updates_per_env_step", updates_per_env_step),
             ("updates_per_learner_call", updates_per_learner_call),
             ("exploration_epsilon", exploration_epsilon),
             ("psi_hiddens", psi_hiddens),
@@ -272,6 +277,8 @@ class PrefVeCConfig(DQNConfig):
             fail(f"training(td_loss=...) must be one of {TD_LOSSES}; got {self.td_loss!r}")
         if not (isinstance(self.updates_per_episode, (int, float)) and self.updates_per_episode > 0):
             fail(f"training(updates_per_episode=...) must be > 0; got {self.updates_per_episode!r}")
+        if self.updates_per_env_step is not None and not self.updates_per_env_step > 0:
+            fail(f"training(updates_per_env_step=...) must be > 0 or None; got {self.updates_per_env_step!r}")
         if not (isinstance(self.updates_per_learner_call, int) and self.updates_per_learner_call >= 1):
             fail(f"training(updates_per_learner_call=...) must be an integer >= 1; got {self.updates_per_learner_call!r}")
         start, end, fraction = self.exploration_epsilon
@@ -354,6 +361,7 @@ class PrefVeC(DQN):
             "preferences": self.config.task_preferences()[:1],
             "task_start_episode": 0,
             "episodes_seen": 0,
+            "env_steps_seen": 0,
             "update_credit": 0.0,
             "changed_fraction": float("nan"),
             "switch_episodes": [],
@@ -381,11 +389,15 @@ class PrefVeC(DQN):
         env_steps = int(self.metrics.peek((ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME), default=0))
         state = self._curriculum
         new_episodes = episodes_total - state["episodes_seen"]
-        state["episodes_seen"] = episodes_total
+        new_steps = env_steps - state["env_steps_seen"]
+        state["episodes_seen"], state["env_steps_seen"] = episodes_total, env_steps
 
         # Learning (re)starts once the task's own buffer holds enough transitions (it is new at each switch).
         if self.local_replay_buffer.get_num_timesteps() >= config.num_steps_sampled_before_learning_starts:
-            state["update_credit"] += config.updates_per_episode * new_episodes
+            if config.updates_per_env_step is None:
+                state["update_credit"] += config.updates_per_episode * new_episodes
+            else:
+                state["update_credit"] += config.updates_per_env_step * new_steps
             while state["update_credit"] >= 1.0:
                 num_updates = min(int(state["update_credit"]), config.updates_per_learner_call)
                 self._learn(num_updates, env_steps)

@@ -1,0 +1,49 @@
+"""Reading finished (or partial) trials back from Tune's ``progress.csv`` files.
+
+Every trial reports the keys of DESIGN.md §7. The evaluation columns repeat the latest round
+between rounds; ``eval/at_episodes`` says when each round was measured, so the evaluation curve
+is the rows where it changes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+SUCCESS_THRESHOLD = 0.9
+COLLISION_THRESHOLD = 0.02
+
+
+def load_progress(trial_dir: str | Path) -> pd.DataFrame:
+    """A trial's ``progress.csv`` as a DataFrame (one row per training iteration)."""
+    return pd.read_csv(Path(trial_dir) / "progress.csv")
+
+
+def evaluation_rounds(progress: pd.DataFrame) -> pd.DataFrame:
+    """One row per evaluation round: ``at_episodes``, ``success_rate``, ``collision_rate``."""
+    rounds = progress[progress["eval/at_episodes"] >= 0].drop_duplicates("eval/at_episodes")
+    return pd.DataFrame(
+        {
+            "at_episodes": rounds["eval/at_episodes"].astype(int).to_numpy(),
+            "success_rate": rounds["eval/success_rate"].to_numpy(dtype=float),
+            "collision_rate": rounds["eval/collision_rate"].to_numpy(dtype=float),
+        }
+    )
+
+
+def episodes_to_threshold(
+    rounds: pd.DataFrame, success: float = SUCCESS_THRESHOLD, collision: float = COLLISION_THRESHOLD
+) -> float:
+    """Training episodes at the first evaluation with success >= ``success`` and collisions <= ``collision``; NaN if never."""
+    reached = rounds[(rounds["success_rate"] >= success) & (rounds["collision_rate"] <= collision)]
+    return float(reached["at_episodes"].iloc[0]) if len(reached) else float("nan")
+
+
+def mean_std(values) -> str:
+    """``mean ± std`` over seeds (population std), or ``n/a``."""
+    array = np.asarray([v for v in values if v == v], dtype=float)
+    if array.size == 0:
+        return "n/a"
+    return f"{array.mean():.3f} ± {array.std():.3f}"

@@ -1,0 +1,28 @@
+"""Reading evaluation rounds and thresholds back from progress.csv."""
+
+import math
+
+import pandas as pd
+
+from rllib_prefvec.results import episodes_to_threshold, evaluation_rounds, load_progress, mean_std
+
+
+def test_evaluation_rounds_keep_one_row_per_round_and_thresholds_find_the_first(tmp_path):
+    pd.DataFrame(
+        {
+            "episodes_total": [100, 250, 480, 700, 950],
+            "eval/at_episodes": [100, 100, 480, 480, 950],
+            "eval/success_rate": [0.0, 0.0, 0.95, 0.95, 1.0],
+            "eval/collision_rate": [0.5, 0.5, 0.03, 0.03, 0.0],
+        }
+    ).to_csv(tmp_path / "progress.csv", index=False)
+    rounds = evaluation_rounds(load_progress(tmp_path))
+    assert rounds["at_episodes"].tolist() == [100, 480, 950]
+    assert episodes_to_threshold(rounds) == 950  # 480 has 3% collisions > 2%
+    assert math.isnan(episodes_to_threshold(rounds, success=1.01))
+
+
+def test_mean_std_ignores_nan_and_says_na_when_empty():
+    assert mean_std([1.0, 0.0]) == "0.500 ± 0.500"
+    assert mean_std([float("nan"), 2.0]) == "2.000 ± 0.000"
+    assert mean_std([]) == "n/a"
