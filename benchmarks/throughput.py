@@ -3,6 +3,7 @@
 Prints, from one run on this machine:
 - env steps/s and gradient updates/s of PrefVeC (FastRL, one task) and of RLlib DQN with the same
   batch (128), the same replay ratio (one update per env step), 0 env runners, after learning starts;
+  PrefVeC both with its columnar replay sampler and with RLlib's episode path;
 - updates/s of a plain PyTorch loop doing the same SF update on the same network (the limit);
 - GPI forward time for K = 1, 2, 4, 8 heads;
 - ``next_preference`` time on 50,000 states.
@@ -51,6 +52,8 @@ def rllib_throughput(algo_name: str, seconds: float) -> dict[str, float]:
             .curriculum(mode="none", budget_episodes=10**9)
             .training(updates_per_env_step=1.0)  # DQN's replay ratio instead of 10 per episode
         )
+        if algo_name == "prefvec_episode_path":  # RLlib's own buffer: one episode per transition
+            config.training(replay_buffer_config={**config.replay_buffer_config, "type": "PrioritizedEpisodeReplayBuffer"})
     config = config.env_runners(num_env_runners=0).debugging(seed=0)
     algo = config.build_algo()
     try:
@@ -135,7 +138,7 @@ def main() -> None:
     for k in (1, 2, 4, 8):
         print(f"GPI forward, K={k} heads, batch 32: {gpi_forward_ms(k):.3f} ms")
     print(f"next_preference on 50,000 states: {next_preference_s():.3f} s")
-    for name in ("prefvec", "dqn"):
+    for name in ("prefvec", "prefvec_episode_path", "dqn"):
         numbers = rllib_throughput(name, args.seconds)
         print(f"RLlib {name}: {numbers['env_steps_per_s']:.1f} env steps/s, {numbers['updates_per_s']:.1f} updates/s "
               f"({numbers['updates_per_s'] / plain:.1%} of the plain loop)", flush=True)

@@ -24,8 +24,10 @@ import gymnasium as gym
 import numpy as np
 from ray.rllib.algorithms.algorithm_config import NotProvided
 from ray.rllib.algorithms.dqn.dqn import DQN, DQNConfig
+from ray.rllib.core import DEFAULT_MODULE_ID
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 from ray.rllib.execution.rollout_ops import synchronous_parallel_sample
+from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
 from ray.rllib.utils.annotations import override
 from ray.rllib.utils.metrics import (
     ENV_RUNNER_RESULTS,
@@ -46,6 +48,7 @@ from ray.rllib.utils.replay_buffers.utils import update_priorities_in_episode_re
 from ray.tune.registry import ENV_CREATOR, _global_registry
 
 from rllib_prefvec import curriculum as imc
+from rllib_prefvec.columnar_replay_buffer import ColumnarPrioritizedEpisodeReplayBuffer
 from rllib_prefvec.constants import (
     CURRICULUM,
     CURRICULUM_CHANGED_FRACTION,
@@ -76,8 +79,9 @@ class PrefVeCConfig(DQNConfig):
         self.double_q = False
         self.dueling = False
         # Authors' code: PER alpha 0.9, beta 0.6; learning starts after 1,280 transitions.
+        # RLlib's prioritized buffer, plus a columnar sampler for the learner's fast path.
         self.replay_buffer_config = {
-            "type": "PrioritizedEpisodeReplayBuffer",
+            "type": "rllib_prefvec.columnar_replay_buffer.ColumnarPrioritizedEpisodeReplayBuffer",
             "capacity": 500_000,
             "alpha": 0.9,
             "beta": 0.6,
@@ -355,6 +359,7 @@ class PrefVeC(DQN):
     def setup(self, config) -> None:
         super().setup(config)
         self._rng = np.random.default_rng(self.config.seed)
+        self.local_replay_buffer = self._new_replay_buffer()
         self._target = self.config.resolved_target_preference()
         self._curriculum = {
             "task": 0,
@@ -412,17 +417,19 @@ class PrefVeC(DQN):
     def _learn(self, num_updates: int, env_steps: int) -> None:
         """``num_updates`` minibatch updates in one learner call, then the replay priorities."""
         config = self.config
+        beta = config.replay_buffer_config.get("beta")
+        num_items = num_updates * config.train_batch_size
         with self.metrics.log_time((TIMERS, REPLAY_BUFFER_SAMPLE_TIMER)):
-            replayed = self.local_replay_buffer.sample(
-                num_items=num_updates * config.train_batch_size,
-                n_step=1,
-                gamma=config.gamma,
-                beta=config.replay_buffer_config.get("beta"),
-                include_infos=True,
-            )
+            if isinstance(self.local_replay_buffer, ColumnarPrioritizedEpisodeReplayBuffer):
+                columns = self.local_replay_buffer.sample_transitions(num_items=num_items, beta=beta)
+                data = {"batch": MultiAgentBatch({DEFAULT_MODULE_ID: SampleBatch(columns)}, env_steps=num_items)}
+            else:  # any other episode buffer: RLlib's episode path and learner connector
+                data = {"episodes": self.local_replay_buffer.sample(
+                    num_items=num_items, n_step=1, gamma=config.gamma, beta=beta, include_infos=True
+                )}
         with self.metrics.log_time((TIMERS, LEARNER_UPDATE_TIMER)):
             learner_results = self.learner_group.update(
-                episodes=replayed,
+                **data,
                 timesteps={NUM_ENV_STEPS_SAMPLED_LIFETIME: env_steps},
                 minibatch_size=config.train_batch_size,
                 num_epochs=1,
@@ -478,7 +485,17 @@ class PrefVeC(DQN):
         state["task_start_episode"] = episodes_total
         state["switch_episodes"].append(episodes_total)
         # A fresh buffer: the new task's transitions only (DESIGN §8: it has no clear()).
-        self.local_replay_buffer = self._create_local_replay_buffer_if_necessary(self.config)
+        self.local_replay_buffer = self._new_replay_buffer()
+
+    def _new_replay_buffer(self):
+        """An empty replay buffer whose sampling is seeded from the algorithm's seed.
+
+        RLlib's episode buffers draw from an unseeded generator; seeding them makes runs with the
+        same ``.debugging(seed=...)`` replay the same transitions.
+        """
+        buffer = self._create_local_replay_buffer_if_necessary(self.config)
+        buffer.rng = np.random.default_rng(self._rng.integers(2**63))
+        return buffer
 
     def _sample_buffer_observations(self, max_states: int) -> np.ndarray:
         """Observations of up to ``max_states`` timesteps drawn uniformly from the replay buffer.

@@ -130,3 +130,72 @@ def test_switch_task_syncs_the_target_network_and_sets_the_preference():
     assert learner.curriculum_state()["active_task"] == 1
     assert learner.curriculum_state()["preferences"][1] == [-0.5, 1.0]
 
+
+
+def test_the_columnar_sampler_draws_exactly_what_rllibs_sample_and_connectors_give():
+    from rllib_prefvec.columnar_replay_buffer import WEIGHTS, ColumnarPrioritizedEpisodeReplayBuffer
+
+    def filled_buffer():
+        buffer = ColumnarPrioritizedEpisodeReplayBuffer(capacity=1000, alpha=0.9)
+        buffer.rng = np.random.default_rng(7)  # both buffers draw the same random numbers
+        source = random_chain_episodes(n=30, seed=3)
+        buffer.add(list(source.episodes))
+        buffer.sample(num_items=50, n_step=1)  # give the transitions different priorities
+        buffer.update_priorities(np.linspace(0.01, 5.0, 50))
+        return buffer
+
+    episode_path, columnar = filled_buffer(), filled_buffer()
+    sampled = episode_path.sample(num_items=200, n_step=1, beta=0.6, include_infos=True)
+    batch = {}
+    for connector in (AddNextObservationsFromEpisodesToTrainBatch(), AddPhiFromEpisodesToTrainBatch()):
+        batch = connector(rl_module=None, batch=batch, episodes=sampled, explore=False, shared_data={})
+    columns = columnar.sample_transitions(num_items=200, beta=0.6)
+
+    def flat(per_episode):
+        return np.concatenate([np.stack(items) for items in per_episode.values()])
+
+    assert columnar._last_sampled_indices == episode_path._last_sampled_indices
+    np.testing.assert_array_equal(columns[Columns.OBS], [e.get_observations(0) for e in sampled])
+    np.testing.assert_array_equal(columns[Columns.NEXT_OBS], flat(batch[Columns.NEXT_OBS]))
+    np.testing.assert_array_equal(columns[PHI], flat(batch[PHI]))
+    np.testing.assert_array_equal(columns[Columns.ACTIONS], [e.get_actions(0) for e in sampled])
+    np.testing.assert_array_equal(columns[Columns.TERMINATEDS], [e.is_terminated for e in sampled])
+    np.testing.assert_allclose(columns[WEIGHTS], [e.get_extra_model_outputs("weights", 0) for e in sampled], rtol=1e-6)
+    assert columns[Columns.TERMINATEDS].any() and not columns[Columns.TERMINATEDS].all()
+    assert len(set(columns[WEIGHTS].tolist())) > 1  # priorities differ, so the IS weights do
+
+
+def test_minibatched_updates_return_priorities_in_the_sampled_order():
+    from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
+    from ray.rllib.utils.metrics import TD_ERROR_KEY
+
+    from rllib_prefvec.columnar_replay_buffer import ColumnarPrioritizedEpisodeReplayBuffer
+    from rllib_prefvec.gpi import sf_priorities
+    from rllib_prefvec.prefvec_loss import successor_features_td_loss
+
+    config = (
+        PrefVeCConfig().environment(CHAIN_ID).curriculum(mode="none", budget_episodes=30)
+        .training(train_batch_size=16, lr=0.0)  # lr 0: the network is the same for every minibatch
+    )
+    config.validate()
+    learner = config.build_learner(env=gym.make(CHAIN_ID))
+    buffer = ColumnarPrioritizedEpisodeReplayBuffer(capacity=1000)
+    buffer.add(list(random_chain_episodes(n=30).episodes))
+    columns = buffer.sample_transitions(num_items=48)
+    results = learner.update(
+        batch=MultiAgentBatch({DEFAULT_MODULE_ID: SampleBatch(dict(columns))}, env_steps=48),
+        minibatch_size=16, num_epochs=1, shuffle_batch_per_epoch=False, timesteps={},
+    )
+    logged = results[DEFAULT_MODULE_ID][TD_ERROR_KEY]
+    logged = torch.cat([torch.as_tensor(v) for v in (logged.peek() if hasattr(logged, "peek") else logged)])
+
+    module = learner.module[DEFAULT_MODULE_ID].unwrapped()
+    with torch.no_grad():
+        obs, next_obs = torch.as_tensor(columns[Columns.OBS]), torch.as_tensor(columns[Columns.NEXT_OBS])
+        w = module.preferences[0]
+        _, td = successor_features_td_loss(
+            module.active_psi(obs), torch.as_tensor(columns[Columns.ACTIONS]), torch.as_tensor(columns[PHI]),
+            module._psi_from(module._target_psi_net, next_obs, 0), torch.as_tensor(columns[Columns.TERMINATEDS]),
+            w, config.gamma,
+        )
+    torch.testing.assert_close(logged, sf_priorities(td, w))

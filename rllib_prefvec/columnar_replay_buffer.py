@@ -1,0 +1,63 @@
+"""RLlib's PrioritizedEpisodeReplayBuffer with a sampler that returns columns.
+
+Storage, the sum/min segment trees, max-priority insertion and ``update_priorities`` are RLlib's.
+The only addition is ``sample_transitions``: the same proportional draw as ``sample()`` with
+``n_step=1`` (same random numbers, same importance weights, same ``_last_sampled_indices`` for the
+priority update), but it returns numpy columns (obs, next obs, action, phi, terminated, weight)
+instead of building one ``SingleAgentEpisode`` per transition and running the learner connector
+over them — the two steps that cost PrefVeC ~15x its maths (DESIGN.md §8).
+"""
+
+from __future__ import annotations
+
+from typing import Dict
+
+import numpy as np
+from ray.rllib.core.columns import Columns
+from ray.rllib.utils.replay_buffers.prioritized_episode_buffer import PrioritizedEpisodeReplayBuffer
+
+from rllib_prefvec.constants import PHI
+
+WEIGHTS = "weights"
+
+
+class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
+    """A PrioritizedEpisodeReplayBuffer that can also sample one-step transitions as columns."""
+
+    def sample_transitions(self, num_items: int, beta: float = 0.0) -> Dict[str, np.ndarray]:
+        """Draw ``num_items`` transitions by priority; returns a dict of columns of length ``num_items``.
+
+        Columns: ``obs``, ``new_obs``, ``actions``, ``phi`` (from the info of the step out of s_t),
+        ``terminateds`` and ``weights`` (importance weights normalised by the largest possible).
+        Afterwards ``update_priorities`` applies to exactly these transitions, as after ``sample()``.
+        """
+        self._last_sampled_indices = []
+        total_segment_sum = self._sum_segment.sum()
+        p_min = self._min_segment.min() / total_segment_sum
+        max_weight = (p_min * self.get_num_timesteps()) ** (-beta)
+        observations, next_observations, actions, phis, terminateds, weights = [], [], [], [], [], []
+        while len(actions) < num_items:
+            random_sum = self.rng.random() * self._sum_segment.sum()
+            idx = self._sum_segment.find_prefixsum_idx(random_sum)
+            p_sample = self._sum_segment[idx] / total_segment_sum
+            weight = (p_sample * self.get_num_timesteps()) ** (-beta)
+            episode_idx, episode_ts = self._indices[self._tree_idx_to_sample_idx[idx]][:2]
+            episode = self.episodes[episode_idx - self._num_episodes_evicted]
+            if episode_ts + 1 > len(episode):
+                continue  # as sample(): no transition starts at the last observation
+            observations.append(episode.get_observations(episode_ts))
+            next_observations.append(episode.get_observations(episode_ts + 1))
+            actions.append(episode.get_actions(episode_ts))
+            phis.append(episode.get_infos(episode_ts + 1)["phi"])
+            terminateds.append(episode_ts + 1 == len(episode) and episode.is_terminated)
+            weights.append(weight / max_weight)
+            self._last_sampled_indices.append(idx)
+        self.sampled_timesteps += num_items
+        return {
+            Columns.OBS: np.asarray(observations, dtype=np.float32),
+            Columns.NEXT_OBS: np.asarray(next_observations, dtype=np.float32),
+            Columns.ACTIONS: np.asarray(actions, dtype=np.int64),
+            PHI: np.asarray(phis, dtype=np.float32),
+            Columns.TERMINATEDS: np.asarray(terminateds, dtype=bool),
+            WEIGHTS: np.asarray(weights, dtype=np.float32),
+        }
