@@ -16,7 +16,6 @@ and switches task when the current task's episode budget is spent.
 
 from __future__ import annotations
 
-import math
 import warnings
 from typing import Any, Dict, List, Optional, Sequence
 
@@ -45,10 +44,12 @@ from ray.rllib.utils.metrics import (
 )
 from ray.rllib.utils.numpy import convert_to_numpy
 from ray.rllib.utils.replay_buffers.utils import update_priorities_in_episode_replay_buffer
+from ray.rllib.utils.serialization import serialize_type
 from ray.tune.registry import ENV_CREATOR, _global_registry
 
 from rllib_prefvec import curriculum as imc
 from rllib_prefvec.columnar_replay_buffer import ColumnarPrioritizedEpisodeReplayBuffer
+from rllib_prefvec.curriculum_schedule import CurriculumSchedule, changed_action_fraction
 from rllib_prefvec.constants import (
     CURRICULUM,
     CURRICULUM_CHANGED_FRACTION,
@@ -134,17 +135,21 @@ class PrefVeCConfig(DQNConfig):
             num_states: states sampled from the finished task's buffer for the dynamic rule (N_max).
             epsilon: margin added to the dynamic step δ. Paper: 1e-3.
         """
-        for name, value in [
-            ("curriculum_mode", mode),
-            ("target_preference", target_preference),
-            ("preferences", preferences),
-            ("rho", rho),
-            ("max_tasks", max_tasks),
-            ("budget_episodes", budget_episodes),
-            ("priority", priority),
-            ("curriculum_num_states", num_states),
-            ("curriculum_epsilon", epsilon),
-        ]:
+        return self._set_provided(
+            curriculum_mode=mode,
+            target_preference=target_preference,
+            preferences=preferences,
+            rho=rho,
+            max_tasks=max_tasks,
+            budget_episodes=budget_episodes,
+            priority=priority,
+            curriculum_num_states=num_states,
+            curriculum_epsilon=epsilon,
+        )
+
+    def _set_provided(self, **settings) -> "PrefVeCConfig":
+        """Set the attributes whose value is not ``NotProvided`` (RLlib's builder convention)."""
+        for name, value in settings.items():
             if value is not NotProvided:
                 setattr(self, name, value)
         return self
@@ -176,19 +181,22 @@ class PrefVeCConfig(DQNConfig):
             psi_output_activation: ``"sigmoid"`` (paper) or ``"linear"``.
             td_loss: ``"huber"`` or ``"mse"`` per feature.
         """
+        buffer_config = kwargs.get("replay_buffer_config")
+        if isinstance(buffer_config, dict) and isinstance(buffer_config.get("type"), type):
+            # RLlib 2.61 crashes on a buffer class here ("argument of type 'ABCMeta' is not
+            # iterable"), and its own update_from_dict (tune.run, Tuner) turns dotted paths into
+            # classes: keep the dotted path (DESIGN.md §8).
+            kwargs["replay_buffer_config"] = {**buffer_config, "type": serialize_type(buffer_config["type"])}
         super().training(**kwargs)
-        for name, value in [
-            ("updates_per_episode", updates_per_episode),
-            ("updates_per_env_step", updates_per_env_step),
-            ("updates_per_learner_call", updates_per_learner_call),
-            ("exploration_epsilon", exploration_epsilon),
-            ("psi_hiddens", psi_hiddens),
-            ("psi_output_activation", psi_output_activation),
-            ("td_loss", td_loss),
-        ]:
-            if value is not NotProvided:
-                setattr(self, name, value)
-        return self
+        return self._set_provided(
+            updates_per_episode=updates_per_episode,
+            updates_per_env_step=updates_per_env_step,
+            updates_per_learner_call=updates_per_learner_call,
+            exploration_epsilon=exploration_epsilon,
+            psi_hiddens=psi_hiddens,
+            psi_output_activation=psi_output_activation,
+            td_loss=td_loss,
+        )
 
     # What the curriculum resolves to.
     def env_contract(self) -> Dict[str, Any]:
@@ -360,19 +368,18 @@ class PrefVeC(DQN):
         super().setup(config)
         self._rng = np.random.default_rng(self.config.seed)
         self.local_replay_buffer = self._new_replay_buffer()
-        self._target = self.config.resolved_target_preference()
-        self._curriculum = {
-            "task": 0,
-            "preferences": self.config.task_preferences()[:1],
-            "task_start_episode": 0,
-            "episodes_seen": 0,
-            "env_steps_seen": 0,
-            "update_credit": 0.0,
-            "changed_fraction": float("nan"),
-            "switch_episodes": [],
-        }
-        if self.config.curriculum_mode == "static":
-            self._curriculum["preferences"] = self.config.task_preferences()
+        self.schedule = CurriculumSchedule(
+            mode=self.config.curriculum_mode,
+            target=self.config.resolved_target_preference(),
+            num_tasks=self.config.num_tasks,
+            budget_episodes=self.config.budget_episodes,
+            preferences=self.config.task_preferences(),
+            rho=self.config.rho,
+            margin=self.config.curriculum_epsilon,
+            exploration=tuple(self.config.exploration_epsilon),
+        )
+        # The replay-ratio bookkeeping of training_step.
+        self._counters = {"episodes_seen": 0, "env_steps_seen": 0, "update_credit": 0.0}
 
     # One training step: sample, learn, maybe switch task.
     @override(DQN)
@@ -392,24 +399,26 @@ class PrefVeC(DQN):
 
         episodes_total = int(self.metrics.peek((ENV_RUNNER_RESULTS, NUM_EPISODES_LIFETIME), default=0))
         env_steps = int(self.metrics.peek((ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME), default=0))
-        state = self._curriculum
-        new_episodes = episodes_total - state["episodes_seen"]
-        new_steps = env_steps - state["env_steps_seen"]
-        state["episodes_seen"], state["env_steps_seen"] = episodes_total, env_steps
+        counters = self._counters
+        new_episodes = episodes_total - counters["episodes_seen"]
+        new_steps = env_steps - counters["env_steps_seen"]
+        counters["episodes_seen"], counters["env_steps_seen"] = episodes_total, env_steps
 
         # Learning (re)starts once the task's own buffer holds enough transitions (it is new at each switch).
         if self.local_replay_buffer.get_num_timesteps() >= config.num_steps_sampled_before_learning_starts:
             if config.updates_per_env_step is None:
-                state["update_credit"] += config.updates_per_episode * new_episodes
+                counters["update_credit"] += config.updates_per_episode * new_episodes
             else:
-                state["update_credit"] += config.updates_per_env_step * new_steps
-            while state["update_credit"] >= 1.0:
-                num_updates = min(int(state["update_credit"]), config.updates_per_learner_call)
+                counters["update_credit"] += config.updates_per_env_step * new_steps
+            while counters["update_credit"] >= 1.0:
+                num_updates = min(int(counters["update_credit"]), config.updates_per_learner_call)
                 self._learn(num_updates, env_steps)
-                state["update_credit"] -= num_updates
+                counters["update_credit"] -= num_updates
 
-        self._advance_curriculum(episodes_total)
-        self._set_exploration_epsilon(episodes_total)
+        if self.schedule.due(episodes_total):
+            self._switch_task(episodes_total)
+        epsilon = self.schedule.exploration_epsilon(episodes_total)
+        self._on_learners(lambda learner, e=epsilon: learner.set_epsilon(e))
         with self.metrics.log_time((TIMERS, SYNCH_WORKER_WEIGHTS_TIMER)):
             self.env_runner_group.sync_weights(from_worker_or_learner_group=self.learner_group, inference_only=True)
         self._log_curriculum()
@@ -446,44 +455,17 @@ class PrefVeC(DQN):
             update_priorities_in_episode_replay_buffer(replay_buffer=self.local_replay_buffer, td_errors=priorities)
 
     # Curriculum.
-    def task_end_episode(self, task: int) -> float:
-        """Episode count at which ``task`` ends; the final task never ends."""
-        if task >= self.config.num_tasks - 1:
-            return math.inf
-        return round((task + 1) * self.config.budget_episodes / self.config.num_tasks)
-
-    def _advance_curriculum(self, episodes_total: int) -> None:
-        state = self._curriculum
-        task, w_now = state["task"], np.asarray(state["preferences"][state["task"]])
-        if np.array_equal(w_now, self._target) or episodes_total < self.task_end_episode(task):
-            return
+    def _switch_task(self, episodes_total: int) -> None:
+        """Start the next task: its w, head copied from the finished one, fresh optimizer, ε, buffer."""
         observations = self._sample_buffer_observations(self.config.curriculum_num_states)
         psi = None
         if len(observations):
             psi = self._on_learners(lambda learner, obs=observations: learner.active_psi(obs))[0]
-        next_task = task + 1
-        if self.config.curriculum_mode == "static":
-            w_next = np.asarray(state["preferences"][next_task], dtype=np.float64)
-        elif next_task == self.config.num_tasks - 1:
-            w_next = self._target.copy()  # the last allowed task is always w_T
-        elif psi is None:
-            # No visited states to measure: like the rule when too few states can switch.
-            group = imc.current_group(w_now, self._target)
-            w_next = w_now.copy()
-            w_next[group] = self._target[group]
-        else:
-            w_next = imc.next_preference(psi, w_now, self._target, self.config.rho, self.config.curriculum_epsilon)
-        state["changed_fraction"] = (
-            float("nan") if psi is None else float(np.mean(np.argmax(psi @ w_next, -1) != np.argmax(psi @ w_now, -1)))
-        )
-
+        w_before = self.schedule.preference
+        w_next = self.schedule.next_preference(psi)
+        task = self.schedule.advance(w_next, episodes_total, changed_action_fraction(psi, w_before, w_next))
         w_list = [float(x) for x in w_next]
-        self._on_learners(lambda learner, t=next_task, w=w_list: learner.switch_task(t, w))
-        if self.config.curriculum_mode != "static":
-            state["preferences"].append(w_list)
-        state["task"] = next_task
-        state["task_start_episode"] = episodes_total
-        state["switch_episodes"].append(episodes_total)
+        self._on_learners(lambda learner, t=task, w=w_list: learner.switch_task(t, w))
         # A fresh buffer: the new task's transitions only (DESIGN §8: it has no clear()).
         self.local_replay_buffer = self._new_replay_buffer()
 
@@ -523,25 +505,18 @@ class PrefVeC(DQN):
             values.append(call.get())
         return values
 
-    def _set_exploration_epsilon(self, episodes_total: int) -> None:
-        start, end, fraction = self.config.exploration_epsilon
-        task_budget = self.config.budget_episodes / self.config.num_tasks
-        progress = (episodes_total - self._curriculum["task_start_episode"]) / (fraction * task_budget)
-        epsilon = start + (end - start) * min(1.0, max(0.0, progress))
-        self._on_learners(lambda learner, e=epsilon: learner.set_epsilon(e))
-
     def _log_curriculum(self) -> None:
-        state = self._curriculum
         names = self.config.env_contract()["feature_names"]
-        w = state["preferences"][state["task"]]
-        self.metrics.log_value((CURRICULUM, CURRICULUM_TASK), state["task"], reduce="item")
-        for name, value in zip(names, w):
+        self.metrics.log_value((CURRICULUM, CURRICULUM_TASK), self.schedule.task, reduce="item")
+        for name, value in zip(names, self.schedule.preference):
             self.metrics.log_value((CURRICULUM, CURRICULUM_W, name), float(value), reduce="item")
-        self.metrics.log_value((CURRICULUM, CURRICULUM_CHANGED_FRACTION), state["changed_fraction"], reduce="item")
+        self.metrics.log_value(
+            (CURRICULUM, CURRICULUM_CHANGED_FRACTION), self.schedule.changed_fraction, reduce="item"
+        )
 
     def curriculum_state(self) -> Dict[str, Any]:
-        """A copy of the curriculum bookkeeping: task, preferences, switch points."""
-        return {key: (list(value) if isinstance(value, list) else value) for key, value in self._curriculum.items()}
+        """The curriculum (task, preferences, switch points) and the replay-ratio counters."""
+        return {**self.schedule.state(), **self._counters}
 
     # Checkpoints carry the curriculum bookkeeping besides the module buffers.
     @override(DQN)
@@ -554,4 +529,6 @@ class PrefVeC(DQN):
     def set_state(self, state: Dict[str, Any]) -> None:
         super().set_state(state)
         if "prefvec_curriculum" in state:
-            self._curriculum = dict(state["prefvec_curriculum"])
+            saved = state["prefvec_curriculum"]
+            self.schedule.load_state(saved)
+            self._counters = {key: saved[key] for key in self._counters}

@@ -80,3 +80,12 @@ def test_sigmoid_output_warns_when_the_env_does_not_bound_the_features():
 def test_an_env_without_the_contract_is_rejected():
     with pytest.raises(ValueError, match="lacks \\['feature_names', 'target_preference'\\]"):
         PrefVeCConfig().environment("CartPole-v1").curriculum(budget_episodes=10).validate()
+
+
+def test_a_replay_buffer_class_survives_the_dict_round_trip_of_tune():
+    from rllib_prefvec.columnar_replay_buffer import ColumnarPrioritizedEpisodeReplayBuffer
+
+    config = gridworld().training(replay_buffer_config={"type": ColumnarPrioritizedEpisodeReplayBuffer, "capacity": 10})
+    assert config.replay_buffer_config["type"] == "rllib_prefvec.columnar_replay_buffer.ColumnarPrioritizedEpisodeReplayBuffer"
+    again = PrefVeCConfig.from_dict(config.to_dict())
+    assert isinstance(again.replay_buffer_config["type"], str)
