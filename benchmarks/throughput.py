@@ -135,8 +135,10 @@ def main() -> None:
 
     plain = plain_loop_updates_per_s(min(args.seconds, 20.0))
     print(f"plain PyTorch SF update loop: {plain:.0f} updates/s (batch {BATCH})")
-    for k in (1, 2, 4, 8):
-        print(f"GPI forward, K={k} heads, batch 32: {gpi_forward_ms(k):.3f} ms")
+    for batch in (1, 32):  # 1: an env runner acting; 32: a batch of states
+        times = {k: gpi_forward_ms(k, batch=batch) for k in (1, 2, 4, 8)}
+        print(f"GPI forward, batch {batch}: " + ", ".join(f"K={k} {ms:.3f} ms" for k, ms in times.items())
+              + f" (K=8 / K=1 = {times[8] / times[1]:.2f}x)")
     print(f"next_preference on 50,000 states: {next_preference_s():.3f} s")
     for name in ("prefvec", "prefvec_episode_path", "dqn"):
         numbers = rllib_throughput(name, args.seconds)
