@@ -24,14 +24,14 @@ from rllib_prefvec.results import episodes_to_threshold, evaluation_rounds, load
 
 
 def run(algos: list[str], seeds: int, episodes: int, storage: str, num_env_runners: int, eval_interval: int,
-        eval_episodes: int) -> dict[str, list[dict]]:
+        eval_episodes: int, first_seed: int = 0, training_overrides: dict | None = None) -> dict[str, list[dict]]:
     rows: dict[str, list[dict]] = {algo: [] for algo in algos}
     for algo in algos:
-        for seed in range(seeds):
+        for seed in range(first_seed, first_seed + seeds):
             started = time.monotonic()
             outcome = run_training(env="gridworld", algo=algo, episodes=episodes, seed=seed, storage=storage,
                                    num_env_runners=num_env_runners, eval_interval_episodes=eval_interval,
-                                   eval_episodes=eval_episodes)
+                                   eval_episodes=eval_episodes, training_overrides=training_overrides)
             wall = time.monotonic() - started
             if outcome.error is not None:
                 raise SystemExit(f"{algo} seed {seed} failed: {outcome.error}")
@@ -52,7 +52,8 @@ def run(algos: list[str], seeds: int, episodes: int, storage: str, num_env_runne
 def markdown(rows: dict[str, list[dict]], args: argparse.Namespace) -> str:
     lines = [
         f"GridWorld, {args.episodes} episodes per run, {args.seeds} seed(s), {args.num_env_runners} env runner(s), "
-        f"evaluation every {args.eval_interval} episodes for {args.eval_episodes} episodes (greedy / GPI under w_T).",
+        f"evaluation every {args.eval_interval} episodes for {args.eval_episodes} episodes (greedy / GPI under w_T)"
+        + (", time limit treated as terminal." if args.truncation_is_terminal else "."),
         f"Machine: {platform.machine()}, {platform.processor() or 'cpu'}, measured {time.strftime('%Y-%m-%d')}.",
         "",
         "| algorithm | seeds | final eval success | final eval collisions | episodes to success ≥ 90% & collisions ≤ 2% | wall time per run |",
@@ -76,6 +77,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=20_000, help="budget per run (paper: 20,000)")
     parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--first-seed", type=int, default=0)
+    parser.add_argument("--truncation-is-terminal", action="store_true",
+                        help="PrefVeC ablation: no bootstrapping at the 20-step time limit")
     parser.add_argument("--algos", default="prefvec_d,prefvec_s,fastrl,dqn")
     parser.add_argument("--num-env-runners", type=int, default=0)
     parser.add_argument("--eval-interval", type=int, default=500)
@@ -83,8 +87,9 @@ def main() -> None:
     parser.add_argument("--storage", default="prefvec_results/gridworld_reproduce")
     parser.add_argument("--out", default=None, help="also write the table to this markdown file")
     args = parser.parse_args()
+    overrides = {"truncation_is_terminal": True} if args.truncation_is_terminal else None
     rows = run(args.algos.split(","), args.seeds, args.episodes, args.storage, args.num_env_runners,
-               args.eval_interval, args.eval_episodes)
+               args.eval_interval, args.eval_episodes, args.first_seed, overrides)
     table = markdown(rows, args)
     print(table)
     if args.out:

@@ -28,14 +28,14 @@ class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
         """Draw ``num_items`` transitions by priority; returns a dict of columns of length ``num_items``.
 
         Columns: ``obs``, ``new_obs``, ``actions``, ``phi`` (from the info of the step out of s_t),
-        ``terminateds`` and ``weights`` (importance weights normalised by the largest possible).
+        ``terminateds``, ``truncateds`` and ``weights`` (importance weights normalised by the largest possible).
         Afterwards ``update_priorities`` applies to exactly these transitions, as after ``sample()``.
         """
         self._last_sampled_indices = []
         total_segment_sum = self._sum_segment.sum()
         p_min = self._min_segment.min() / total_segment_sum
         max_weight = (p_min * self.get_num_timesteps()) ** (-beta)
-        observations, next_observations, actions, phis, terminateds, weights = [], [], [], [], [], []
+        observations, next_observations, actions, phis, terminateds, truncateds, weights = [], [], [], [], [], [], []
         while len(actions) < num_items:
             random_sum = self.rng.random() * self._sum_segment.sum()
             idx = self._sum_segment.find_prefixsum_idx(random_sum)
@@ -50,6 +50,7 @@ class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
             actions.append(episode.get_actions(episode_ts))
             phis.append(episode.get_infos(episode_ts + 1)["phi"])
             terminateds.append(episode_ts + 1 == len(episode) and episode.is_terminated)
+            truncateds.append(episode_ts + 1 == len(episode) and episode.is_truncated)
             weights.append(weight / max_weight)
             self._last_sampled_indices.append(idx)
         self.sampled_timesteps += num_items
@@ -59,5 +60,6 @@ class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
             Columns.ACTIONS: np.asarray(actions, dtype=np.int64),
             PHI: np.asarray(phis, dtype=np.float32),
             Columns.TERMINATEDS: np.asarray(terminateds, dtype=bool),
+            Columns.TRUNCATEDS: np.asarray(truncateds, dtype=bool),
             WEIGHTS: np.asarray(weights, dtype=np.float32),
         }

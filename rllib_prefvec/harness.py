@@ -100,6 +100,7 @@ def run_training(
     address: str | None = None,
     eval_interval_episodes: int | None = None,
     eval_episodes: int | None = None,
+    training_overrides: dict[str, Any] | None = None,
     progress_interval_s: float = 10.0,
 ) -> TrainingOutcome:
     """Train ``algo`` on ``env`` for ``episodes`` episodes as one Tune experiment.
@@ -114,6 +115,8 @@ def run_training(
         address: Ray cluster address; None starts a local Ray with this machine's CPUs.
         eval_interval_episodes: evaluation interval; default the env's (capped at the budget).
         eval_episodes: episodes per evaluation; default the env's.
+        training_overrides: keyword arguments for the algorithm config's ``.training()`` on top of
+            the registry's settings (ablations, sweeps).
         progress_interval_s: seconds between progress lines per trial.
     """
     env_entry = get_env(env)
@@ -141,6 +144,8 @@ def run_training(
             env_error_dir=str(experiment_path / "env_errors"),
         )
         config = build_algorithm_config(algo, settings)
+        if training_overrides:
+            config.training(**training_overrides)
         tuner = tune.Tuner(
             config.algo_class,
             param_space=config,

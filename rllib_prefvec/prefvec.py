@@ -97,6 +97,7 @@ class PrefVeCConfig(DQNConfig):
         self.psi_hiddens = [64, 32]
         self.psi_output_activation = "sigmoid"
         self.td_loss = "huber"
+        self.truncation_is_terminal = False
         # Curriculum (DESIGN §4).
         self.curriculum_mode = "dynamic"
         self.target_preference: Optional[List[float]] = None
@@ -165,6 +166,7 @@ class PrefVeCConfig(DQNConfig):
         psi_hiddens: Sequence[int] = NotProvided,
         psi_output_activation: str = NotProvided,
         td_loss: str = NotProvided,
+        truncation_is_terminal: bool = NotProvided,
         **kwargs,
     ) -> "PrefVeCConfig":
         """DQN's training settings plus PrefVeC's own.
@@ -180,6 +182,9 @@ class PrefVeCConfig(DQNConfig):
             psi_hiddens: hidden layer sizes of each ψ head. Paper: [64, 32].
             psi_output_activation: ``"sigmoid"`` (paper) or ``"linear"``.
             td_loss: ``"huber"`` or ``"mse"`` per feature.
+            truncation_is_terminal: stop bootstrapping at time-limit truncations too. Default False
+                (DESIGN.md §4: a time limit is not a terminal state); True reproduces the older
+                ``done = terminated or truncated`` convention, for ablations.
         """
         buffer_config = kwargs.get("replay_buffer_config")
         if isinstance(buffer_config, dict) and isinstance(buffer_config.get("type"), type):
@@ -196,6 +201,7 @@ class PrefVeCConfig(DQNConfig):
             psi_hiddens=psi_hiddens,
             psi_output_activation=psi_output_activation,
             td_loss=td_loss,
+            truncation_is_terminal=truncation_is_terminal,
         )
 
     # What the curriculum resolves to.

@@ -83,7 +83,7 @@ class PrefVeCTorchLearner(TorchLearner):
             actions=batch[Columns.ACTIONS],
             phi=batch[PHI],
             psi_target_next=fwd_out[PSI_TARGET_NEXT],
-            terminateds=batch[Columns.TERMINATEDS],
+            terminateds=self._ends_bootstrapping(batch, config),
             w=w,
             gamma=config.gamma,
             weights=batch.get("weights"),
@@ -97,6 +97,14 @@ class PrefVeCTorchLearner(TorchLearner):
             {SF_LOSS_KEY: loss, PRIORITY_MEAN_KEY: priorities.mean()}, key=module_id, window=1
         )
         return loss
+
+    @staticmethod
+    def _ends_bootstrapping(batch: Dict[str, Any], config) -> torch.Tensor:
+        """Where the SF target does not bootstrap: terminal steps, and time limits if so configured."""
+        done = batch[Columns.TERMINATEDS].bool()
+        if config.truncation_is_terminal:
+            done = done | batch[Columns.TRUNCATEDS].bool()
+        return done
 
     @override(TorchLearner)
     def after_gradient_based_update(self, *, timesteps: Dict[str, Any]) -> None:

@@ -160,6 +160,7 @@ def test_the_columnar_sampler_draws_exactly_what_rllibs_sample_and_connectors_gi
     np.testing.assert_array_equal(columns[PHI], flat(batch[PHI]))
     np.testing.assert_array_equal(columns[Columns.ACTIONS], [e.get_actions(0) for e in sampled])
     np.testing.assert_array_equal(columns[Columns.TERMINATEDS], [e.is_terminated for e in sampled])
+    np.testing.assert_array_equal(columns[Columns.TRUNCATEDS], [e.is_truncated for e in sampled])
     np.testing.assert_allclose(columns[WEIGHTS], [e.get_extra_model_outputs("weights", 0) for e in sampled], rtol=1e-6)
     assert columns[Columns.TERMINATEDS].any() and not columns[Columns.TERMINATEDS].all()
     assert len(set(columns[WEIGHTS].tolist())) > 1  # priorities differ, so the IS weights do
@@ -199,3 +200,15 @@ def test_minibatched_updates_return_priorities_in_the_sampled_order():
             w, config.gamma,
         )
     torch.testing.assert_close(logged, sf_priorities(td, w))
+
+
+def test_time_limits_bootstrap_unless_configured_as_terminal():
+    from types import SimpleNamespace
+
+    from rllib_prefvec.prefvec_learner import PrefVeCTorchLearner
+
+    batch = {Columns.TERMINATEDS: torch.tensor([True, False, False]), Columns.TRUNCATEDS: torch.tensor([False, True, False])}
+    default = PrefVeCTorchLearner._ends_bootstrapping(batch, SimpleNamespace(truncation_is_terminal=False))
+    ablation = PrefVeCTorchLearner._ends_bootstrapping(batch, SimpleNamespace(truncation_is_terminal=True))
+    assert default.tolist() == [True, False, False] and ablation.tolist() == [True, True, False]
+    assert PrefVeCConfig().truncation_is_terminal is False  # DESIGN.md §4
