@@ -12,7 +12,8 @@ The config this runs (rllib_prefvec/variants.py), with the paper's defaults (§V
 How to run (the paper's budget is 20,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/gridworld_prefvec_s.py [--episodes 20000] [--seed 0] [--num-env-runners 2]
 
-Results to expect: see docs/results-gridworld.md for what has been measured on this machine so far.
+Results to expect: not measured at a useful budget yet on this machine (docs/results-gridworld.md
+lists what has been).
 """
 
 import sys
