@@ -1,0 +1,60 @@
+"""`prefvec train --address` runs on an existing Ray cluster: a real head node started (and stopped) here."""
+
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.integration
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+@pytest.fixture
+def head_node():
+    """`ray start --head --block` as our own child process; terminating it stops what it started."""
+    port = free_port()
+    temp_dir = tempfile.mkdtemp(prefix="ray", dir="/tmp")  # Ray's socket paths must stay < 108 bytes
+    ray_cli = Path(sys.executable).parent / "ray"
+    head = subprocess.Popen(
+        [str(ray_cli), "start", "--head", "--block", f"--port={port}", "--num-cpus=2",
+         "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={temp_dir}"],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
+    )
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1).close()
+            break
+        except OSError:
+            time.sleep(0.5)
+    else:
+        head.kill()
+        pytest.fail(f"the Ray head node did not come up: {head.stdout.read()[-2000:]}")
+    yield f"127.0.0.1:{port}"
+    os.killpg(head.pid, signal.SIGTERM)
+    head.wait(timeout=60)
+    shutil.rmtree(temp_dir, ignore_errors=True)
+
+
+def test_train_runs_on_an_existing_cluster_and_leaves_it_running(head_node, tmp_path):
+    prefvec = Path(sys.executable).parent / "prefvec"
+    completed = subprocess.run(
+        [str(prefvec), "train", "--env", "gridworld", "--algo", "dqn", "--episodes", "40", "--address", head_node,
+         "--storage", str(tmp_path / "results"), "--eval-episodes", "5"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert completed.returncode == 0, completed.stdout[-2000:] + completed.stderr[-2000:]
+    assert list((tmp_path / "results").glob("*/*/progress.csv"))
+    assert socket.create_connection(("127.0.0.1", int(head_node.split(":")[1])), timeout=2)  # still up
