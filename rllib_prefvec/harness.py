@@ -21,6 +21,7 @@ from rllib_prefvec.envs.tune_registration import read_env_errors, register_tune_
 from rllib_prefvec.metrics_callback import EVALUATE_ON_DEMAND, EpisodeOutcomeMetrics
 from rllib_prefvec.registry import EnvEntry, get_algorithm, get_env
 
+
 @dataclass(frozen=True)
 class TrialSettings:
     """What every algorithm's config builder gets.

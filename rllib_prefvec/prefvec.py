@@ -301,7 +301,7 @@ class PrefVeCConfig(DQNConfig):
             fail(f"training(updates_per_learner_call=...) must be an integer >= 1; got {self.updates_per_learner_call!r}")
         start, end, fraction = self.exploration_epsilon
         if not (0 <= end <= 1 and 0 <= start <= 1 and 0 < fraction <= 1):
-            fail(f"training(exploration_epsilon=(start, end, fraction)) needs ε in [0, 1], fraction in (0, 1]")
+            fail("training(exploration_epsilon=(start, end, fraction)) needs ε in [0, 1], fraction in (0, 1]")
 
         contract = self.env_contract()
         names, d = contract["feature_names"], len(contract["feature_names"])
