@@ -14,7 +14,7 @@ How to run (the paper's budget is 20,000 episodes, 3 seeds):
 
 Results to expect (measured 2026-12-13, 2-core machine, 10,000 episodes, 3 seeds, ~16 min a run;
 docs/results-gridworld.md): final evaluation success 0.06 ± 0.05, collisions 0.00 — short of the
-paper. With `.training(truncation_is_terminal=True)` (2 seeds): success 0.55 ± 0.45, one seed at
+paper. With `.training(truncation_is_terminal=True)` (3 seeds): success 0.42 ± 0.41, one seed at
 1.00 from 6,007 episodes on; see the document for why.
 """
 
