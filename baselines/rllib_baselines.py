@@ -19,14 +19,25 @@ PAPER_REPLAY_CAPACITY = 500_000
 ROLLOUT_FRAGMENT_LENGTH = 8
 
 
-def one_update_per_env_step(num_env_runners: int, batch_size: int = PAPER_BATCH_SIZE) -> float:
-    """DQN's ``training_intensity`` for one gradient update per sampled env step.
+PAPER_UPDATES_PER_EPISODE = 10
 
-    The paper does 10 updates per episode; per env step is the closest fixed ratio RLlib's DQN
-    offers. RLlib's replay-ratio formula (``calculate_rr_weights``) divides by
-    ``num_env_runners + 1`` while sampling comes from ``max(num_env_runners, 1)`` runners.
+
+def training_intensity_for(updates_per_env_step: float, num_env_runners: int,
+                           batch_size: int = PAPER_BATCH_SIZE) -> float:
+    """DQN's ``training_intensity`` for ``updates_per_env_step`` gradient updates per sampled env step.
+
+    RLlib's replay-ratio formula (``calculate_rr_weights``) divides by ``num_env_runners + 1``
+    while sampling comes from ``max(num_env_runners, 1)`` runners.
     """
-    return batch_size * max(num_env_runners, 1) / (num_env_runners + 1)
+    return updates_per_env_step * batch_size * max(num_env_runners, 1) / (num_env_runners + 1)
+
+
+def paper_updates_per_env_step(max_episode_steps: int) -> float:
+    """The paper's 10 updates per episode as the fixed per-step ratio RLlib's DQN offers.
+
+    Exact for full-length episodes, which is where an idle DQN spends its training.
+    """
+    return PAPER_UPDATES_PER_EPISODE / max_episode_steps
 
 
 def dqn_config(settings) -> DQNConfig:
@@ -37,7 +48,8 @@ def dqn_config(settings) -> DQNConfig:
             lr=PAPER_LR,
             gamma=PAPER_GAMMA,
             train_batch_size=PAPER_BATCH_SIZE,
-            training_intensity=one_update_per_env_step(settings.num_env_runners),
+            training_intensity=training_intensity_for(
+                paper_updates_per_env_step(settings.env.max_episode_steps), settings.num_env_runners),
             target_network_update_freq=10,
             num_steps_sampled_before_learning_starts=10 * PAPER_BATCH_SIZE,
             double_q=True,

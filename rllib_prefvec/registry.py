@@ -24,6 +24,7 @@ class EnvEntry:
         eval_episodes: default number of episodes per evaluation round.
         static_curriculum: the paper's static curriculum (PrefVeC_S), one preference per task.
         psi_output_activation: ψ output activation that suits the env's features.
+        max_episode_steps: the env's time limit in steps.
     """
 
     name: str
@@ -33,6 +34,7 @@ class EnvEntry:
     eval_episodes: int = 100
     static_curriculum: tuple[tuple[float, ...], ...] = ()
     psi_output_activation: str = "sigmoid"
+    max_episode_steps: int = 20
 
 
 @dataclass(frozen=True)
@@ -63,6 +65,7 @@ ENVS: dict[str, EnvEntry] = {
         gym_id="prefvec/GridWorld-v0",
         description="the paper's 10x10 GridWorld, w_T = [-1000, 1]",
         static_curriculum=tuple((w1, 1.0) for w1 in (0.0, -2.0, -50.0, -100.0, -500.0, -1000.0)),
+        max_episode_steps=20,
     ),
 }
 

@@ -9,12 +9,12 @@ from rllib_prefvec.registry import ENVS
 
 
 @pytest.mark.parametrize("num_env_runners", [0, 1, 2, 4])
-def test_dqn_does_one_update_per_sampled_env_step(num_env_runners):
+def test_dqn_does_ten_updates_per_full_length_gridworld_episode(num_env_runners):
     settings = TrialSettings(env=ENVS["gridworld"], episodes=10, num_env_runners=num_env_runners)
     config = dqn_config(settings).env_runners(num_env_runners=num_env_runners)
     store_rounds, updates = calculate_rr_weights(config)  # RLlib's own schedule
     env_steps = store_rounds * ROLLOUT_FRAGMENT_LENGTH * max(num_env_runners, 1)
-    assert updates == env_steps
+    assert updates / env_steps == pytest.approx(10 / 20)  # 20 = GridWorld's time limit
 
 
 def test_dqn_uses_the_paper_network_and_optimiser_settings():

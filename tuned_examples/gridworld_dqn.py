@@ -1,8 +1,9 @@
 """RLlib DQN on the paper's GridWorld with the paper's settings: the imbalanced-reward baseline.
 
 DQN learns from the scalar reward phi · w_T with w_T = [-1000, 1]; the paper (Fig. 2a) reports
-that it learns to stay idle. Network MLP 64-32, Adam lr 1e-3, gamma 0.99, batch 128, one update per
-env step, prioritized replay of 500,000 (baselines/rllib_baselines.py: dqn_config).
+that it learns to stay idle. Network MLP 64-32, Adam lr 1e-3, gamma 0.99, batch 128, the paper's 10
+updates per episode (as 0.5 per env step: exact for the 20-step episodes of an idle agent),
+prioritized replay of 500,000 (baselines/rllib_baselines.py: dqn_config).
 
 How to run (the paper's budget is 20,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/gridworld_dqn.py [--episodes 20000] [--seed 0] [--num-env-runners 2]
