@@ -82,7 +82,7 @@ def build_algorithm_config(algo: str, settings: TrialSettings):
             evaluation_num_env_runners=0,
             evaluation_duration=settings.eval_episodes,
             evaluation_duration_unit="episodes",
-            evaluation_config={"explore": False},
+            evaluation_config={"explore": False, "env_config": dict(settings.env.evaluation_env_config)},
         )
         # A crashing env must fail the trial, not be restarted silently (DESIGN §8).
         .fault_tolerance(restart_failed_env_runners=False)

@@ -66,9 +66,11 @@ def outcome_rates(outcomes: Any) -> tuple[float, float]:
 def _pop_outcomes(env_runner_results: dict[str, Any]) -> list[int]:
     """Remove the outcome series from an env-runner result dict and return it as a list."""
     items = env_runner_results.pop(OUTCOMES_KEY, None)
-    if items is None or (isinstance(items, float) and np.isnan(items)):
+    if items is None:
         return []
-    return [int(item) for item in items]
+    # A series that holds a single episode's outcome comes back as that item, not as a list.
+    series = [items] if np.isscalar(items) else list(items)
+    return [int(item) for item in series if not (isinstance(item, float) and np.isnan(item))]
 
 
 class EpisodeOutcomeMetrics(RLlibCallback):

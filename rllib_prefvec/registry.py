@@ -25,6 +25,7 @@ class EnvEntry:
         static_curriculum: the paper's static curriculum (PrefVeC_S), one preference per task.
         psi_output_activation: ψ output activation that suits the env's features.
         max_episode_steps: the env's time limit in steps.
+        evaluation_env_config: env config of the evaluation env (it shares the trial's process).
     """
 
     name: str
@@ -35,6 +36,7 @@ class EnvEntry:
     static_curriculum: tuple[tuple[float, ...], ...] = ()
     psi_output_activation: str = "sigmoid"
     max_episode_steps: int = 20
+    evaluation_env_config: tuple[tuple[str, Any], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -66,6 +68,24 @@ ENVS: dict[str, EnvEntry] = {
         description="the paper's 10x10 GridWorld, w_T = [-1000, 1]",
         static_curriculum=tuple((w1, 1.0) for w1 in (0.0, -2.0, -50.0, -100.0, -500.0, -1000.0)),
         max_episode_steps=20,
+    ),
+    "intersection": EnvEntry(
+        name="intersection",
+        gym_id="prefvec/Intersection-v0",
+        description="highway-env's intersection, left turn, w_T = [-1000, 1, 1]",
+        static_curriculum=tuple((w1, 1.0, 1.0) for w1 in (0.0, -2.0, -50.0, -100.0, -500.0, -1000.0)),
+        # The speed feature accumulates over the episode: its psi exceeds 1.
+        psi_output_activation="linear",
+        max_episode_steps=13,
+    ),
+    "merge": EnvEntry(
+        name="merge",
+        gym_id="prefvec/Merge-v0",
+        description="SUMO on-ramp merge through libsumo, w_T = [-1e6, 1]",
+        static_curriculum=tuple((w1, 1.0) for w1 in (0.0, -2.0, -50.0, -1000.0, -5000.0, -1e6)),
+        max_episode_steps=250,
+        # libsumo runs one simulation per process and the training env may already hold it.
+        evaluation_env_config=(("backend", "traci"),),
     ),
 }
 

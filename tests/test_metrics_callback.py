@@ -92,3 +92,21 @@ def test_without_evaluation_runners_eval_keys_are_nan_not_missing():
 def test_bad_arguments_are_rejected(kwargs):
     with pytest.raises(ValueError):
         EpisodeOutcomeMetrics(**kwargs)
+
+
+@pytest.mark.parametrize("outcomes", [[OUTCOME_SUCCESS], [OUTCOME_COLLISION, OUTCOME_NONE, OUTCOME_SUCCESS]])
+def test_outcomes_survive_rllibs_metrics_pipeline_for_one_or_many_episodes(outcomes):
+    # RLlib's compile step turns a one-item series into the bare item (long Merge episodes: one
+    # episode per iteration); the callback must still count it.
+    from ray.rllib.utils.metrics.metrics_logger import MetricsLogger
+
+    runner_logger = MetricsLogger()
+    for outcome in outcomes:
+        runner_logger.log_value(OUTCOMES_KEY, outcome, reduce="item_series")
+    root = MetricsLogger(root=True)
+    root.aggregate([runner_logger.reduce()])
+    compiled = root.compile()
+    callback = EpisodeOutcomeMetrics(window=10, eval_interval_episodes=None)
+    result = {"env_runners": {**compiled, "num_episodes_lifetime": len(outcomes)}}
+    callback.on_train_result(algorithm=FakeAlgorithm([]), result=result)
+    assert (result["collision_rate"], result["success_rate"]) == outcome_rates(outcomes)

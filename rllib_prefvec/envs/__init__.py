@@ -10,6 +10,8 @@ from rllib_prefvec.envs.gridworld import MAX_EPISODE_STEPS as GRIDWORLD_MAX_EPIS
 from rllib_prefvec.envs.gridworld import GridWorldEnv
 
 GRIDWORLD_ID = "prefvec/GridWorld-v0"
+INTERSECTION_ID = "prefvec/Intersection-v0"
+MERGE_ID = "prefvec/Merge-v0"
 
 if GRIDWORLD_ID not in gym.registry:
     gym.register(
@@ -17,5 +19,11 @@ if GRIDWORLD_ID not in gym.registry:
         entry_point="rllib_prefvec.envs.gridworld:GridWorldEnv",
         max_episode_steps=GRIDWORLD_MAX_EPISODE_STEPS,
     )
+# The driving envs truncate themselves (13 s of highway-env time; 250 SUMO steps), and import
+# highway-env / SUMO only when one is created.
+if INTERSECTION_ID not in gym.registry:
+    gym.register(id=INTERSECTION_ID, entry_point="rllib_prefvec.envs.intersection:IntersectionEnv")
+if MERGE_ID not in gym.registry:
+    gym.register(id=MERGE_ID, entry_point="rllib_prefvec.envs.merge:MergeEnv")
 
-__all__ = ["GRIDWORLD_ID", "GridWorldEnv"]
+__all__ = ["GRIDWORLD_ID", "INTERSECTION_ID", "MERGE_ID", "GridWorldEnv"]

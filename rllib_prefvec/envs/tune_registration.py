@@ -20,9 +20,9 @@ from typing import Any
 import gymnasium as gym
 from ray.tune.registry import register_env
 
-from rllib_prefvec.envs import GRIDWORLD_ID
+from rllib_prefvec.envs import GRIDWORLD_ID, INTERSECTION_ID, MERGE_ID
 
-PREFVEC_ENV_IDS = (GRIDWORLD_ID,)
+PREFVEC_ENV_IDS = (GRIDWORLD_ID, INTERSECTION_ID, MERGE_ID)
 
 
 class EnvErrorReporter(gym.Wrapper):

@@ -1,0 +1,334 @@
+"""The paper's Merge (§VII-A): an on-ramp merge simulated by SUMO through libsumo (or traci).
+
+The ego drives up a single-lane ramp onto a single-lane highway whose traffic does not yield to
+it. SUMO's safety checks are off for the ego (speed mode 0), so it can crash; collisions are
+SUMO's own, with physical contact (no minimum gap). The agent changes the ego's speed by
+-0.5 / 0 / +0.3 m/s every 0.1 s step.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+import weakref
+from typing import Any, Sequence
+
+import gymnasium as gym
+import numpy as np
+
+from rllib_prefvec.envs.merge_network import (
+    EGO_LENGTH_M,
+    EGO_MAX_SPEED_MS,
+    EGO_ROUTE,
+    EGO_TYPE,
+    HIGHWAY_ROUTE,
+    HIGHWAY_TYPE,
+    MAIN_IN,
+    MAIN_OUT,
+    RAMP,
+    build_merge_network,
+    sumo_binary,
+)
+from rllib_prefvec.envs.preference import PreferenceMixin
+
+STEP_LENGTH_S = 0.1
+SPEED_CHANGES_MS = (-0.5, 0.0, 0.3)
+MAX_EPISODE_STEPS = 250
+EGO_ID = "ego"
+BACKENDS = ("libsumo", "traci")
+# Observation scales (DESIGN.md §5) and what an absent neighbour reads as.
+DX_SCALE_M, DY_SCALE_M, SPEED_SCALE_MS = 100.0, 50.0, 50.0
+# Stopping distance margin (m) kept when drawing the ego's start, beyond the braking distance.
+STOP_MARGIN_M = 10.0
+
+OBSERVATION_NAMES = (
+    "front_dx", "front_dy", "front_speed", "behind_dx", "behind_dy", "behind_speed",
+    "side_dy", "side_speed", "ego_speed", "speed_limit", "route_progress",
+)
+_LOW = np.array([-1, -1, 0, -1, -1, 0, -1, 0, 0, 0, 0], dtype=np.float32)
+_HIGH = np.ones(len(OBSERVATION_NAMES), dtype=np.float32)
+_ABSENT_FRONT, _ABSENT_BEHIND, _ABSENT_SIDE = (1.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (1.0, 0.0)
+
+# libsumo holds one simulation per process: the open libsumo Merge env of this process, if any.
+_libsumo_owner: weakref.ref | None = None
+_traci_labels = itertools.count()
+
+
+class SumoSimulationError(RuntimeError):
+    """SUMO died or refused a command; the env's simulation is closed (the next reset starts a new one)."""
+
+
+def _sumo_exceptions() -> tuple[type[BaseException], ...]:
+    import libsumo
+    import traci.exceptions
+
+    return (libsumo.TraCIException, libsumo.FatalTraCIError,
+            traci.exceptions.TraCIException, traci.exceptions.FatalTraCIError)
+
+
+class MergeEnv(PreferenceMixin, gym.Env):
+    """On-ramp merge with ``phi = [collision, metres travelled this step × 0.001]``, ``w_T = [-1e6, 1]``.
+
+    Observation (11, see ``OBSERVATION_NAMES``): dx/100, dy/50 and speed/50 of the nearest vehicle
+    in front of and behind the ego along the merge axis (signed distance to the merge point, both
+    roads projected on it), dy/50 and speed/50 of the nearest vehicle on the main road beside the
+    ego while it is on the ramp, ego speed/50, the lane's speed limit/50 and the fraction of the
+    route done. Actions: 0 slow down 0.5 m/s, 1 keep speed, 2 speed up 0.3 m/s. Terminates on a
+    collision or at the route's end (success); truncated after 250 steps (25 s).
+
+    Args:
+        preference: the preference vector ``w`` of the scalar reward; defaults to ``w_T``.
+        backend: ``"libsumo"`` (fast, one simulation per process) or ``"traci"`` (a SUMO process per
+            env, several per process, slower).
+        traffic_rate_per_s: mean arrivals per second of highway vehicles at the main road's start.
+        initial_headway_m: mean gap between the highway vehicles placed at the start of an episode.
+        network_cache_dir: where the compiled network is cached (default ``$PREFVEC_SUMO_CACHE`` or
+            ``~/.cache/rllib_prefvec/sumo``).
+        sumo_home: a SUMO installation to use instead of the eclipse-sumo wheel's.
+    """
+
+    metadata = {"render_modes": [], "render_fps": int(1 / STEP_LENGTH_S)}
+    feature_names = ("collision", "distance_km")
+    target_preference = np.array([-1e6, 1.0])
+    # Collision fires once; distance is at most ~0.005 per step and the route ~0.33 km.
+    feature_max_discounted_sum = (1.0, 0.33)
+
+    def __init__(
+        self,
+        preference: Sequence[float] | None = None,
+        backend: str = "libsumo",
+        traffic_rate_per_s: float = 0.5,
+        initial_headway_m: float = 40.0,
+        network_cache_dir: str | os.PathLike | None = None,
+        sumo_home: str | os.PathLike | None = None,
+    ):
+        global _libsumo_owner
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}; got {backend!r}")
+        if backend == "traci" and os.environ.get("LIBSUMO_AS_TRACI"):
+            raise ValueError("backend='traci' asked for, but LIBSUMO_AS_TRACI is set, which turns traci into "
+                             "libsumo; unset it to run several Merge envs in one process")
+        if not traffic_rate_per_s >= 0 or not initial_headway_m > 0:
+            raise ValueError("traffic_rate_per_s must be >= 0 and initial_headway_m > 0; got "
+                             f"{traffic_rate_per_s}, {initial_headway_m}")
+        if backend == "libsumo" and _libsumo_owner is not None and _libsumo_owner() is not None:
+            raise RuntimeError(
+                "another Merge env with backend='libsumo' is open in this process, and libsumo runs one SUMO "
+                "simulation per process (a second one silently replaces the first). Close the other env first, "
+                "create this one with MergeEnv(backend='traci') / gymnasium.make('prefvec/Merge-v0', "
+                "backend='traci') (several per process, slower), or give each env its own process "
+                "(RLlib: one env per env runner, num_envs_per_env_runner=1)"
+            )
+        self._init_preference(preference)
+        self.backend = backend
+        self.traffic_rate_per_s = float(traffic_rate_per_s)
+        self.initial_headway_m = float(initial_headway_m)
+        self.network = build_merge_network(network_cache_dir, sumo_home)
+        self._binary = str(sumo_binary("sumo", sumo_home)) if backend == "traci" else "sumo"
+        self.observation_space = gym.spaces.Box(_LOW, _HIGH, dtype=np.float32)
+        self.action_space = gym.spaces.Discrete(len(SPEED_CHANGES_MS))
+        self._sumo: Any = None  # the libsumo module or a traci connection, once started
+        self._traci_label: str | None = None
+        self._ego: dict[str, float] | None = None
+        self._steps = 0
+        if backend == "libsumo":
+            _libsumo_owner = weakref.ref(self)
+
+    # ---------------------------------------------------------------- gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Start an episode.
+
+        ``options`` may fix the scene: ``"traffic"``, a list of ``(position_m, speed_ms)`` of highway
+        vehicles (position along the main road from its start; replaces the random demand), and
+        ``"ego_position_m"`` / ``"ego_speed_ms"`` (position along the ramp from its start).
+        """
+        super().reset(seed=seed)
+        options = options or {}
+        try:
+            self._load_simulation(sumo_seed=int(self.np_random.integers(2**31)))
+            self._highway_count = 0
+            if "traffic" in options:
+                for position, speed in options["traffic"]:
+                    self._add_highway_vehicle(float(position), f"{float(speed):.2f}")
+            else:
+                self._add_traffic()
+            self._add_ego(options.get("ego_position_m"), options.get("ego_speed_ms"))
+            observation = self._observe()
+        except _sumo_exceptions() as error:
+            raise self._failure("reset", error) from error
+        self._steps = 0
+        return observation, {"phi": np.zeros(2, dtype=np.float32), "is_collision": False, "is_success": False}
+
+    def step(self, action: int):
+        if self._sumo is None or self._ego is None:
+            raise RuntimeError("MergeEnv.step() called before reset() or after the episode ended")
+        if not self.action_space.contains(action):
+            raise ValueError(f"invalid action {action!r}; expected an int in [0, {len(SPEED_CHANGES_MS) - 1}]")
+        try:
+            speed = float(np.clip(self._ego["speed"] + SPEED_CHANGES_MS[int(action)], 0.0, EGO_MAX_SPEED_MS))
+            self._sumo.vehicle.setSpeed(EGO_ID, speed)
+            self._sumo.simulationStep()
+            self._steps += 1
+            arrived = EGO_ID in self._sumo.simulation.getArrivedIDList()
+            collided = any(EGO_ID in (c.collider, c.victim) for c in self._sumo.simulation.getCollisions())
+            travelled_before = self._ego["travelled"]
+            observation = self._observe(arrived=arrived)
+        except _sumo_exceptions() as error:
+            raise self._failure("step", error) from error
+        distance_m = max(self._ego["travelled"] - travelled_before, 0.0)
+        phi = np.array([float(collided), distance_m * 0.001], dtype=np.float32)
+        terminated = collided or arrived
+        truncated = not terminated and self._steps >= MAX_EPISODE_STEPS
+        info = {"phi": phi, "is_collision": collided, "is_success": arrived and not collided,
+                "ego_speed": self._ego["speed"]}
+        if terminated:
+            self._ego = None
+        return observation, self.scalar_reward(phi), terminated, truncated, info
+
+    def close(self) -> None:
+        global _libsumo_owner
+        self._close_simulation()
+        if self.backend == "libsumo" and _libsumo_owner is not None and _libsumo_owner() is self:
+            _libsumo_owner = None
+
+    # ---------------------------------------------------------------- simulation set-up
+    def _sumo_arguments(self, sumo_seed: int) -> list[str]:
+        return [
+            "-n", str(self.network.net_file), "-r", str(self.network.routes_file),
+            "--step-length", str(STEP_LENGTH_S), "--seed", str(sumo_seed),
+            # Physical contact is a collision; the colliders stay so the final observation shows them.
+            "--collision.action", "warn", "--collision.check-junctions", "true",
+            "--collision.mingap-factor", "0", "--time-to-teleport", "-1",
+            "--no-step-log", "true", "--no-warnings", "true",
+        ]
+
+    def _load_simulation(self, sumo_seed: int) -> None:
+        arguments = self._sumo_arguments(sumo_seed)
+        if self._sumo is not None:
+            self._sumo.load(arguments)  # a new episode in the running SUMO: ~5 ms
+        elif self.backend == "libsumo":
+            import libsumo
+
+            libsumo.start([self._binary, *arguments])
+            self._sumo = libsumo
+        else:
+            import traci
+
+            self._traci_label = f"prefvec-merge-{os.getpid()}-{next(_traci_labels)}"
+            traci.start([self._binary, *arguments], label=self._traci_label, doSwitch=False)
+            self._sumo = traci.getConnection(self._traci_label)
+        lane = self._sumo.lane
+        self._edge_lengths = {edge: lane.getLength(f"{edge}_0") for edge in (MAIN_IN, RAMP, MAIN_OUT)}
+        # Driving distance from the ramp's start to the route's end, through the junction's internal lane.
+        self._route_length = self._sumo.simulation.getDistanceRoad(
+            RAMP, 0.0, MAIN_OUT, self._edge_lengths[MAIN_OUT], isDriving=True)
+
+    def _add_traffic(self) -> None:
+        """Highway vehicles drawn from the env's seed: some already on the road, then Poisson arrivals."""
+        road_length = self._edge_lengths[MAIN_IN] + self._edge_lengths[MAIN_OUT]
+        position = float(self.np_random.exponential(self.initial_headway_m))
+        while position < road_length - 10.0:
+            self._add_highway_vehicle(position, "max")
+            position += 10.0 + float(self.np_random.exponential(self.initial_headway_m))
+        if self.traffic_rate_per_s > 0:
+            depart = float(self.np_random.exponential(1.0 / self.traffic_rate_per_s))
+            while depart < MAX_EPISODE_STEPS * STEP_LENGTH_S:
+                self._add_highway_vehicle(0.0, "max", depart=f"{depart:.1f}")
+                depart += float(self.np_random.exponential(1.0 / self.traffic_rate_per_s))
+
+    def _add_highway_vehicle(self, position: float, speed: str, depart: str = "0") -> None:
+        """A highway vehicle ``position`` metres from the main road's start (either side of the merge)."""
+        on_in = position < self._edge_lengths[MAIN_IN]
+        route = HIGHWAY_ROUTE if on_in else f"{HIGHWAY_ROUTE}_out"
+        if not on_in and route not in self._sumo.route.getIDList():
+            self._sumo.route.add(route, [MAIN_OUT])  # vehicles already past the merge drive one edge
+        depart_pos = position if on_in else position - self._edge_lengths[MAIN_IN]
+        self._sumo.vehicle.add(f"highway_{self._highway_count}", route, typeID=HIGHWAY_TYPE, depart=depart,
+                               departPos=f"{depart_pos:.2f}", departSpeed=speed)
+        self._highway_count += 1
+
+    def _add_ego(self, depart_pos: float | None = None, depart_speed: float | None = None) -> None:
+        """The ego on the ramp at a random position, at a random speed from which it can still stop."""
+        ramp = self._edge_lengths[RAMP]
+        if depart_pos is None:
+            depart_pos = float(self.np_random.uniform(EGO_LENGTH_M, 0.75 * ramp))
+        if depart_speed is None:
+            braking_room = max(ramp - depart_pos - STOP_MARGIN_M, 0.0)
+            deceleration = -SPEED_CHANGES_MS[0] / STEP_LENGTH_S
+            max_speed = min(math.sqrt(2.0 * deceleration * braking_room),
+                            self._sumo.lane.getMaxSpeed(f"{RAMP}_0"))
+            depart_speed = float(self.np_random.uniform(0.0, max_speed))
+        # Inserted standing: SUMO refuses to insert a vehicle faster than it deems safe before the
+        # junction it must yield at. Its speed is set once SUMO's checks are off, one step later.
+        self._sumo.vehicle.add(EGO_ID, EGO_ROUTE, typeID=EGO_TYPE, depart="now",
+                               departPos=f"{depart_pos:.2f}", departSpeed="0", departLane="0")
+        self._sumo.simulationStep()  # inserts the ego (and the traffic already on the road)
+        if EGO_ID not in self._sumo.vehicle.getIDList():
+            raise RuntimeError(f"SUMO did not insert the ego vehicle on the ramp at {depart_pos:.1f} m")
+        self._sumo.vehicle.setSpeedMode(EGO_ID, 0)  # no SUMO safety: the agent can crash
+        self._sumo.vehicle.setLaneChangeMode(EGO_ID, 0)
+        self._sumo.vehicle.setSpeed(EGO_ID, depart_speed)
+        self._sumo.simulationStep()
+        self._depart_pos = depart_pos
+        self._ego = {"speed": depart_speed, "travelled": 0.0}
+
+    # ---------------------------------------------------------------- observation
+    def _axis_position(self, vehicle: str) -> float:
+        """Signed distance (m) to the merge point along the vehicle's road: < 0 before it, > 0 after."""
+        road, position = self._sumo.vehicle.getRoadID(vehicle), self._sumo.vehicle.getLanePosition(vehicle)
+        if road == MAIN_OUT:
+            return position
+        if road in (MAIN_IN, RAMP):
+            return position - self._edge_lengths[road]
+        return position - self._sumo.lane.getLength(self._sumo.vehicle.getLaneID(vehicle))  # inside the junction
+
+    def _observe(self, arrived: bool = False) -> np.ndarray:
+        vehicle = self._sumo.vehicle
+        if arrived:
+            self._ego.update(travelled=self._route_length - self._depart_pos, progress=1.0)
+            ego_s, ego_y, ego_road, speed_limit = self._ego["s"], self._ego["y"], MAIN_OUT, self._ego["limit"]
+        else:
+            ego_road = vehicle.getRoadID(EGO_ID)
+            ego_s, ego_y = self._axis_position(EGO_ID), vehicle.getPosition(EGO_ID)[1]
+            speed_limit = self._sumo.lane.getMaxSpeed(vehicle.getLaneID(EGO_ID))
+            travelled = vehicle.getDistance(EGO_ID)
+            self._ego.update(speed=vehicle.getSpeed(EGO_ID), s=ego_s, y=ego_y, limit=speed_limit,
+                             travelled=travelled, progress=(self._depart_pos + travelled) / self._route_length)
+
+        front, behind, side = _ABSENT_FRONT, _ABSENT_BEHIND, _ABSENT_SIDE
+        front_gap, behind_gap, side_gap = math.inf, math.inf, math.inf
+        for other in vehicle.getIDList():
+            if other == EGO_ID:
+                continue
+            dx = self._axis_position(other) - ego_s
+            dy, speed = vehicle.getPosition(other)[1] - ego_y, vehicle.getSpeed(other)
+            reading = (_clip(dx / DX_SCALE_M), _clip(dy / DY_SCALE_M), min(speed / SPEED_SCALE_MS, 1.0))
+            if dx > 0 and dx < front_gap:
+                front, front_gap = reading, dx
+            elif dx <= 0 and -dx < behind_gap:
+                behind, behind_gap = reading, -dx
+            if ego_road == RAMP and vehicle.getRoadID(other) == MAIN_IN and abs(dx) < side_gap:
+                side, side_gap = reading[1:], abs(dx)
+        ego = (min(self._ego["speed"] / SPEED_SCALE_MS, 1.0), min(speed_limit / SPEED_SCALE_MS, 1.0),
+               float(np.clip(self._ego["progress"], 0.0, 1.0)))
+        return np.array([*front, *behind, *side, *ego], dtype=np.float32)
+
+    def _close_simulation(self) -> None:
+        if self._sumo is not None:
+            try:
+                self._sumo.close()
+            except _sumo_exceptions():
+                pass  # SUMO is gone already; nothing left to close
+            self._sumo, self._ego = None, None
+
+    def _failure(self, phase: str, error: BaseException) -> SumoSimulationError:
+        self._close_simulation()
+        return SumoSimulationError(
+            f"SUMO ({self.backend}) failed during {phase}(): {type(error).__name__}: {error}. The simulation "
+            "is closed; the next reset() starts a new one"
+        )
+
+
+def _clip(value: float) -> float:
+    return float(min(max(value, -1.0), 1.0))
