@@ -27,7 +27,7 @@ def run_cli(argv) -> int:
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--env", "nowhere", "--algo", "dqn", "--episodes", "10"], "unknown env 'nowhere'; choose one of: gridworld"),
+        (["--env", "nowhere", "--algo", "dqn", "--episodes", "10"], "unknown env 'nowhere'; choose one of: gridworld, intersection, merge"),
         (["--env", "gridworld", "--algo", "nope", "--episodes", "10"], "unknown algorithm 'nope'; choose one of:"),
         (["--env", "gridworld", "--algo", "dqn", "--episodes", "0"], "expected a positive integer, got 0"),
         (["--env", "gridworld", "--algo", "dqn", "--episodes", "-5"], "expected a positive integer, got -5"),
@@ -53,7 +53,7 @@ def test_console_script_reports_bad_input_without_importing_ray():
     )
     completed = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
     assert completed.returncode == EXIT_BAD_INPUT, completed.stderr
-    assert completed.stderr.strip() == "prefvec train: error: unknown env 'x'; choose one of: gridworld"
+    assert completed.stderr.strip() == "prefvec train: error: unknown env 'x'; choose one of: gridworld, intersection, merge"
 
 
 @pytest.mark.parametrize(

@@ -77,6 +77,16 @@ def test_sigmoid_output_warns_when_the_env_does_not_bound_the_features():
         gridworld().validate()  # GridWorld promises its features sum to at most 1
 
 
+def test_sigmoid_suits_merge_but_not_intersections_accumulating_speed_feature(tmp_path, monkeypatch):
+    monkeypatch.setenv("PREFVEC_SUMO_CACHE", str(tmp_path))
+    intersection = PrefVeCConfig().environment("prefvec/Intersection-v0").curriculum(budget_episodes=10)
+    with pytest.warns(UserWarning, match="psi_output_activation='linear'"):
+        intersection.validate()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        PrefVeCConfig().environment("prefvec/Merge-v0").curriculum(budget_episodes=10).validate()
+
+
 def test_an_env_without_the_contract_is_rejected():
     with pytest.raises(ValueError, match="lacks \\['feature_names', 'target_preference'\\]"):
         PrefVeCConfig().environment("CartPole-v1").curriculum(budget_episodes=10).validate()

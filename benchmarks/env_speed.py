@@ -1,0 +1,106 @@
+"""Env speed: raw env steps/s of the three envs, and RLlib sampling steps/s with 1 vs 2 env runners.
+
+    .venv/bin/python benchmarks/env_speed.py [--raw-seconds 30] [--sample-steps 400]
+
+Raw: random actions in one process for ``--raw-seconds``, resets included. Sampling: RLlib env runners (the PrefVeC
+config with its exploration, one env per runner, each runner 1/num_runners of the 2 CPUs) each
+collect ``--sample-steps`` steps in parallel; steps/s = all steps / wall time. Finally the wall
+time the paper's Intersection budget (90,000 episodes) would take at the measured rate, here and
+on N cluster nodes of this kind (sampling only; learner time and evaluation not included).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import rllib_prefvec  # noqa: F401  (registers the envs)
+from rllib_prefvec.registry import ENVS
+
+RAW_ENVS = ("gridworld", "intersection", "merge")
+SAMPLED_ENVS = ("intersection", "merge")
+PAPER_EPISODES = {"intersection": 90_000, "merge": 300_000}
+
+
+def raw_steps_per_s(gym_id: str, seconds: float, seed: int = 0) -> tuple[float, float]:
+    """(env steps/s, mean length of the finished episodes) under uniformly random actions."""
+    env = gym.make(gym_id)
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    steps, finished_steps, episodes, started = 0, 0, 0, time.perf_counter()
+    while time.perf_counter() - started < seconds or episodes == 0:
+        _, _, terminated, truncated, _ = env.step(int(rng.integers(env.action_space.n)))
+        steps += 1
+        if terminated or truncated:
+            env.reset()
+            episodes, finished_steps = episodes + 1, steps
+    elapsed = time.perf_counter() - started
+    env.close()
+    return steps / elapsed, finished_steps / episodes
+
+
+def sampling_steps_per_s(env_name: str, num_env_runners: int, steps_per_runner: int) -> float:
+    """RLlib env-runner sampling throughput with ``num_env_runners`` remote runners."""
+    from rllib_prefvec.harness import TrialSettings, build_algorithm_config
+
+    settings = TrialSettings(env=ENVS[env_name], episodes=10**9, num_env_runners=num_env_runners,
+                             num_cpus_per_env_runner=min(1.0, 2.0 / num_env_runners))
+    config = build_algorithm_config("prefvec_d", settings).evaluation(evaluation_interval=None)
+    algo = config.build_algo()
+    try:
+        sample = lambda runner: runner.sample(num_timesteps=steps_per_runner, random_actions=False)  # noqa: E731
+        algo.env_runner_group.foreach_env_runner(lambda runner: runner.sample(num_timesteps=20),
+                                                 local_env_runner=False)  # warm-up: envs built, SUMO started
+        started = time.perf_counter()
+        algo.env_runner_group.foreach_env_runner(sample, local_env_runner=False)
+        return num_env_runners * steps_per_runner / (time.perf_counter() - started)
+    finally:
+        algo.stop()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--raw-seconds", type=float, default=30.0, help="seconds of raw stepping per env")
+    parser.add_argument("--sample-steps", type=int, default=400, help="steps per env runner")
+    parser.add_argument("--nodes", type=int, nargs="+", default=[1, 4, 16])
+    args = parser.parse_args()
+
+    print(f"machine: {platform.machine()}, {os.cpu_count()} CPUs, {time.strftime('%Y-%m-%d')}")
+    episode_length = {}
+    print("\n| env | raw env steps/s (1 core) | mean episode length (random actions) |\n| --- | --- | --- |")
+    for name in RAW_ENVS:
+        rate, length = raw_steps_per_s(ENVS[name].gym_id, args.raw_seconds)
+        episode_length[name] = length
+        print(f"| {name} | {rate:,.0f} | {length:.1f} |", flush=True)
+
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        print("\n| env | RLlib sampling steps/s, 1 runner | 2 runners | speed-up |\n| --- | --- | --- | --- |")
+        rates = {}
+        for name in SAMPLED_ENVS:
+            one = sampling_steps_per_s(name, 1, args.sample_steps)
+            two = sampling_steps_per_s(name, 2, args.sample_steps)
+            rates[name] = two
+            print(f"| {name} | {one:,.1f} | {two:,.1f} | {two / one:.2f}x |", flush=True)
+    finally:
+        ray.shutdown()
+
+    print("\nPaper budget, sampling only, at the 2-runner rate per 2-CPU node; episodes as long as random")
+    print("actions make them, and at most the time limit (an idle agent's):")
+    for name in SAMPLED_ENVS:
+        for label, length in (("random", episode_length[name]), ("time limit", ENVS[name].max_episode_steps)):
+            total_steps = PAPER_EPISODES[name] * length
+            hours = {n: total_steps / (rates[name] * n) / 3600 for n in args.nodes}
+            print(f"- {name} ({label}): {PAPER_EPISODES[name]:,} episodes x {length:.1f} steps = {total_steps:,.0f} "
+                  "steps: " + ", ".join(f"{h:.1f} h on {n} node(s)" for n, h in hours.items()))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,54 @@
+"""`prefvec train` on the driving envs with the real highway-env and SUMO, on a 2-CPU local Ray."""
+
+import json
+import os
+
+import pytest
+
+from rllib_prefvec.cli import EXIT_OK, main
+from tests.test_training_integration import only_trial_dir
+
+pytestmark = pytest.mark.integration
+
+
+@pytest.fixture(scope="module")
+def two_cpu_ray_with_sumo_cache(tmp_path_factory):
+    """A 2-CPU local Ray whose workers build the SUMO network into a temporary cache."""
+    import ray
+
+    previous = os.environ.get("PREFVEC_SUMO_CACHE")
+    os.environ["PREFVEC_SUMO_CACHE"] = str(tmp_path_factory.mktemp("sumo_cache"))  # workers inherit it
+    ray.init(num_cpus=2, include_dashboard=False)
+    yield
+    ray.shutdown()
+    if previous is None:
+        os.environ.pop("PREFVEC_SUMO_CACHE")
+    else:
+        os.environ["PREFVEC_SUMO_CACHE"] = previous
+
+
+@pytest.mark.parametrize("env, algo, num_env_runners", [
+    ("intersection", "dqn", 2),
+    ("intersection", "prefvec_d", 2),
+    ("merge", "dqn", 2),
+    ("merge", "prefvec_d", 2),
+    # The training env holds libsumo in the trial's process; evaluation there must use traci.
+    ("merge", "prefvec_s", 0),
+])
+def test_trains_on_the_driving_env(two_cpu_ray_with_sumo_cache, tmp_path, capsys, env, algo, num_env_runners):
+    episodes = 8
+    code = main(["train", "--env", env, "--algo", algo, "--episodes", str(episodes),
+                 "--num-env-runners", str(num_env_runners), "--storage", str(tmp_path),
+                 "--eval-interval", str(episodes), "--eval-episodes", "2"])
+    assert code == EXIT_OK, capsys.readouterr().err[-3000:]
+    trial = only_trial_dir(tmp_path)
+    results = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
+    last = results[-1]
+    assert last["episodes_total"] >= episodes and last["env_steps_total"] > 0
+    assert last["eval"]["num_episodes"] == 2
+    assert 0.0 <= last["eval"]["collision_rate"] + last["eval"]["success_rate"] <= 1.0
+    assert last["config"]["num_env_runners"] == num_env_runners
+    assert last["config"]["num_envs_per_env_runner"] == 1  # libsumo must not be vectorised in one process
+    if algo.startswith("prefvec"):
+        assert 0 <= last["curriculum"]["task"] < 6
+        assert len(last["curriculum"]["w"]) == (3 if env == "intersection" else 2)
