@@ -179,3 +179,18 @@ def _netconvert_only_home(tmp_path):
 def test_bad_arguments_are_rejected(kwargs, message, cache_dir):
     with pytest.raises(ValueError, match=message):
         MergeEnv(network_cache_dir=cache_dir, **kwargs)
+
+
+def test_an_env_dropped_without_close_frees_libsumo_for_the_next(cache_dir):
+    import gc
+
+    dropped = MergeEnv(network_cache_dir=cache_dir)
+    dropped.reset(seed=0)
+    del dropped
+    gc.collect()
+    environment = MergeEnv(network_cache_dir=cache_dir)
+    try:
+        observation, _ = environment.reset(seed=0)
+        assert environment.observation_space.contains(observation)
+    finally:
+        environment.close()

@@ -210,6 +210,8 @@ class MergeEnv(PreferenceMixin, gym.Env):
         elif self.backend == "libsumo":
             import libsumo
 
+            if libsumo.simulation.isLoaded():
+                libsumo.close()  # left by a libsumo env that was garbage-collected without close()
             libsumo.start([self._binary, *arguments])
             self._sumo = libsumo
         else:
