@@ -6,7 +6,11 @@ they fail on. The harness adds the env, resources, metrics, evaluation and seed.
 
 from __future__ import annotations
 
+import math
+
 from ray.rllib.algorithms.dqn import DQNConfig
+from ray.rllib.algorithms.ppo import PPOConfig
+from ray.rllib.algorithms.sac import SACConfig
 from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 
 # The paper's network for every algorithm: MLP 64-32, then a linear layer to the outputs.
@@ -20,6 +24,11 @@ ROLLOUT_FRAGMENT_LENGTH = 8
 
 
 PAPER_UPDATES_PER_EPISODE = 10
+# PPO collects this many env steps per iteration: 10 minibatches of the paper's 128.
+PPO_TRAIN_BATCH_SIZE = 10 * PAPER_BATCH_SIZE
+PPO_NUM_EPOCHS = 10
+# SAC-Discrete's target entropy as a fraction of the uniform policy's log|A| (CleanRL's choice).
+SAC_TARGET_ENTROPY_SCALE = 0.89
 
 
 def training_intensity_for(updates_per_env_step: float, num_env_runners: int,
@@ -64,6 +73,62 @@ def dqn_config(settings) -> DQNConfig:
         )
         .env_runners(rollout_fragment_length=ROLLOUT_FRAGMENT_LENGTH)
         # Short iterations so an episode budget is met closely (RLlib's default is 1000 steps).
+        .reporting(min_sample_timesteps_per_iteration=250)
+        .rl_module(model_config=PAPER_MODEL)
+    )
+
+
+def ppo_config(settings) -> PPOConfig:
+    """RLlib PPO with the paper's network, learning rate and minibatch size.
+
+    Each iteration collects ``PPO_TRAIN_BATCH_SIZE`` env steps and makes ``PPO_NUM_EPOCHS`` passes
+    over them in minibatches of 128.
+    """
+    return (
+        PPOConfig()
+        .training(
+            lr=PAPER_LR,
+            gamma=PAPER_GAMMA,
+            train_batch_size_per_learner=PPO_TRAIN_BATCH_SIZE,
+            minibatch_size=PAPER_BATCH_SIZE,
+            num_epochs=PPO_NUM_EPOCHS,
+        )
+        .rl_module(model_config=PAPER_MODEL)
+    )
+
+
+def sac_target_entropy(num_actions: int) -> float:
+    """Target entropy for SAC with ``num_actions`` discrete actions: a fraction of log|A|.
+
+    RLlib's ``"auto"`` gives ``-1`` for any Discrete space, a bound a discrete policy's entropy
+    (always >= 0) never reaches, so alpha would only shrink.
+    """
+    return SAC_TARGET_ENTROPY_SCALE * math.log(num_actions)
+
+
+def sac_config(settings) -> SACConfig:
+    """RLlib SAC for discrete actions with the paper's network and settings, explicit target entropy."""
+    return (
+        SACConfig()
+        .training(
+            actor_lr=PAPER_LR,
+            critic_lr=PAPER_LR,
+            alpha_lr=PAPER_LR,
+            gamma=PAPER_GAMMA,
+            train_batch_size_per_learner=PAPER_BATCH_SIZE,
+            target_entropy=sac_target_entropy(settings.env.num_actions),
+            training_intensity=training_intensity_for(
+                paper_updates_per_env_step(settings.env.max_episode_steps), settings.num_env_runners),
+            num_steps_sampled_before_learning_starts=10 * PAPER_BATCH_SIZE,
+            n_step=1,
+            replay_buffer_config={
+                "type": "PrioritizedEpisodeReplayBuffer",
+                "capacity": PAPER_REPLAY_CAPACITY,
+                "alpha": 0.6,
+                "beta": 0.4,
+            },
+        )
+        .env_runners(rollout_fragment_length=ROLLOUT_FRAGMENT_LENGTH)
         .reporting(min_sample_timesteps_per_iteration=250)
         .rl_module(model_config=PAPER_MODEL)
     )

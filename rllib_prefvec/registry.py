@@ -25,6 +25,7 @@ class EnvEntry:
         static_curriculum: the paper's static curriculum (PrefVeC_S), one preference per task.
         psi_output_activation: ψ output activation that suits the env's features.
         max_episode_steps: the env's time limit in steps.
+        num_actions: size of the env's Discrete action space.
         evaluation_env_config: env config of the evaluation env (it shares the trial's process).
     """
 
@@ -36,6 +37,7 @@ class EnvEntry:
     static_curriculum: tuple[tuple[float, ...], ...] = ()
     psi_output_activation: str = "sigmoid"
     max_episode_steps: int = 20
+    num_actions: int = 5
     evaluation_env_config: tuple[tuple[str, Any], ...] = ()
 
 
@@ -68,6 +70,7 @@ ENVS: dict[str, EnvEntry] = {
         description="the paper's 10x10 GridWorld, w_T = [-1000, 1]",
         static_curriculum=tuple((w1, 1.0) for w1 in (0.0, -2.0, -50.0, -100.0, -500.0, -1000.0)),
         max_episode_steps=20,
+        num_actions=5,
     ),
     "intersection": EnvEntry(
         name="intersection",
@@ -77,6 +80,7 @@ ENVS: dict[str, EnvEntry] = {
         # The speed feature accumulates over the episode: its psi exceeds 1.
         psi_output_activation="linear",
         max_episode_steps=13,
+        num_actions=3,
     ),
     "merge": EnvEntry(
         name="merge",
@@ -84,6 +88,7 @@ ENVS: dict[str, EnvEntry] = {
         description="SUMO on-ramp merge through libsumo, w_T = [-1e6, 1]",
         static_curriculum=tuple((w1, 1.0) for w1 in (0.0, -2.0, -50.0, -1000.0, -5000.0, -1e6)),
         max_episode_steps=250,
+        num_actions=3,
         # libsumo runs one simulation per process and the training env may already hold it.
         evaluation_env_config=(("backend", "traci"),),
     ),
@@ -114,6 +119,16 @@ ALGORITHMS: dict[str, AlgorithmEntry] = {
         name="dqn",
         build_config="baselines.rllib_baselines:dqn_config",
         description="RLlib DQN on the scalar imbalanced reward phi . w_T",
+    ),
+    "ppo": AlgorithmEntry(
+        name="ppo",
+        build_config="baselines.rllib_baselines:ppo_config",
+        description="RLlib PPO on the scalar imbalanced reward phi . w_T",
+    ),
+    "sac": AlgorithmEntry(
+        name="sac",
+        build_config="baselines.rllib_baselines:sac_config",
+        description="RLlib SAC (discrete actions) on the scalar imbalanced reward phi . w_T",
     ),
 }
 

@@ -86,3 +86,14 @@ def test_a_crashing_env_fails_the_trial_with_its_error(two_cpu_ray, tmp_path, ca
     assert code == EXIT_TRIAL_FAILED
     assert BROKEN_MESSAGE in capsys.readouterr().err
     assert elapsed < 120, f"the failure took {elapsed:.0f}s to surface"
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_rllib_baselines_train_with_two_env_runners(two_cpu_ray, tmp_path, capsys, algo):
+    code = main(["train", "--env", "gridworld", "--algo", algo, "--episodes", "60", "--num-env-runners", "2",
+                 "--storage", str(tmp_path), "--eval-episodes", "5"])
+    assert code == EXIT_OK, capsys.readouterr().err[-3000:]
+    trial = only_trial_dir(tmp_path)
+    results = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
+    assert results[-1]["episodes_total"] >= 60 and results[-1]["eval"]["num_episodes"] == 5
+    assert results[-1]["config"]["num_env_runners"] == 2
