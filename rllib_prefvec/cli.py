@@ -1,6 +1,8 @@
 """The ``prefvec`` command line.
 
-``prefvec train --env gridworld --algo dqn --episodes 2000`` runs one Tune experiment. Arguments
+``prefvec train --env gridworld --algo dqn --episodes 2000`` runs one Tune experiment;
+``prefvec compare --env gridworld --algos prefvec_d,dqn --seeds 3 --episodes 3000`` runs several
+algorithms x seeds as one. Arguments
 are checked against the registries before Ray is imported, so a typo costs milliseconds.
 Exit codes: 0 done, 1 the trial failed, 2 bad input.
 """
@@ -65,7 +67,64 @@ def build_parser() -> argparse.ArgumentParser:
                        help="evaluate every N training episodes (default: the env's, at most the budget)")
     train.add_argument("--eval-episodes", type=_positive_int, default=None,
                        help="episodes per evaluation (default: the env's)")
+
+    compare = commands.add_parser("compare", help="train several algorithms x seeds on one env in one Tune run")
+    compare.add_argument("--env", required=True, help=f"env: {', '.join(sorted(ENVS))}")
+    compare.add_argument("--algos", required=True,
+                         help=f"comma-separated algorithms: {', '.join(sorted(ALGORITHMS))}")
+    compare.add_argument("--seeds", type=_positive_int, default=3, help="number of seeds, 0..N-1 (default 3)")
+    compare.add_argument("--episodes", required=True, type=_positive_int, help="episode budget of each trial")
+    compare.add_argument("--num-env-runners", type=_non_negative_int, default=0,
+                         help="remote env runners per trial (default 0)")
+    compare.add_argument("--storage", default=DEFAULT_STORAGE,
+                         help=f"Tune storage directory (default ./{DEFAULT_STORAGE})")
+    compare.add_argument("--address", default=None, help="address of a running Ray cluster (default: local Ray)")
+    compare.add_argument("--eval-interval", type=_positive_int, default=None,
+                         help="evaluate every N training episodes (default: the env's, at most the budget)")
+    compare.add_argument("--eval-episodes", type=_positive_int, default=None,
+                         help="episodes per evaluation (default: the env's)")
+    compare.add_argument("--resume", action="store_true",
+                         help="continue the newest interrupted comparison of --env in --storage; finished "
+                              "trials are not redone")
     return parser
+
+
+def _compare(args: argparse.Namespace) -> int:
+    algos = [name.strip() for name in args.algos.split(",") if name.strip()]
+    try:
+        get_env(args.env)
+        if not algos:
+            raise ValueError("--algos needs at least one algorithm")
+        for algo in algos:
+            get_algorithm(algo)
+        if len(set(algos)) != len(algos):
+            raise ValueError(f"--algos names an algorithm twice: {args.algos}")
+        if args.address is not None:
+            check_address_reachable(args.address)
+    except (ValueError, ConnectionError) as error:
+        print(f"prefvec compare: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+    from rllib_prefvec.compare import run_comparison
+
+    print(f"prefvec compare: {', '.join(algos)} on {args.env}, {args.seeds} seed(s), {args.episodes} episodes "
+          f"each, {args.num_env_runners} env runner(s) per trial" + (" (resuming)" if args.resume else ""),
+          flush=True)
+    try:
+        outcome = run_comparison(
+            env=args.env, algos=algos, seeds=list(range(args.seeds)), episodes=args.episodes,
+            storage=args.storage, num_env_runners=args.num_env_runners, address=args.address,
+            eval_interval_episodes=args.eval_interval, eval_episodes=args.eval_episodes, resume=args.resume,
+        )
+    except ValueError as error:
+        print(f"prefvec compare: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    for label, error in sorted(outcome.errors.items()):
+        print(f"prefvec compare: trial {label} failed: {error}", file=sys.stderr)
+    print(f"prefvec compare: {len(outcome.trial_paths) - len(outcome.errors)} of {len(outcome.trial_paths)} "
+          f"trials done. Results: {outcome.experiment_path}")
+    print(f"  table and plots: prefvec report {outcome.experiment_path}")
+    return EXIT_TRIAL_FAILED if outcome.errors else EXIT_OK
 
 
 def _train(args: argparse.Namespace) -> int:
@@ -110,6 +169,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "train":
         return _train(args)
+    if args.command == "compare":
+        return _compare(args)
     raise AssertionError(f"unhandled command {args.command}")
 
 

@@ -1,0 +1,199 @@
+"""``prefvec compare``: algorithms × seeds on one env as one Ray Tune run.
+
+RLlib algorithms and OmniSafe are different kinds of trainables, so every trial runs the same
+function trainable, which builds the algorithm its config names (DESIGN.md §7: one dispatching
+trainable is the known-good way to keep all results in one experiment). Each trial reports the
+common keys of §7 per iteration, checkpoints now and then, and stops itself at the episode budget.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import ray
+from ray import tune
+
+from rllib_prefvec.cluster import check_address_reachable, cpus_per_env_runner, init_ray
+from rllib_prefvec.harness import ProgressPrinter, TrialSettings, build_algorithm_config
+from rllib_prefvec.registry import get_algorithm, get_env
+
+# What every trial reports to Tune (DESIGN.md §7); PrefVeC adds its curriculum.
+COMMON_KEYS = ("episodes_total", "env_steps_total", "collision_rate", "success_rate", "episode_return_mean")
+EVAL_KEYS = ("collision_rate", "success_rate", "episode_return_mean", "num_episodes", "at_episodes")
+CHECKPOINT_INTERVAL_S = 120.0
+EXPERIMENT_PREFIX = "compare_"
+
+
+def trial_metrics(result: dict[str, Any]) -> dict[str, Any]:
+    """The common keys of an RLlib result, plus PrefVeC's curriculum (Tune flattens ``eval/...``)."""
+    metrics: dict[str, Any] = {key: result.get(key, float("nan")) for key in COMMON_KEYS}
+    evaluation = result.get("eval", {})
+    metrics["eval"] = {key: evaluation.get(key, float("nan")) for key in EVAL_KEYS}
+    if result.get("curriculum"):
+        metrics["curriculum"] = {"task": result["curriculum"]["task"], "w": dict(result["curriculum"]["w"])}
+    return metrics
+
+
+def _settings(config: dict[str, Any], env_error_dir: str | None) -> TrialSettings:
+    return TrialSettings(
+        env=get_env(config["env"]),
+        episodes=config["episodes"],
+        seed=config["seed"],
+        num_env_runners=config["num_env_runners"],
+        num_cpus_per_env_runner=config["num_cpus_per_env_runner"],
+        eval_interval_episodes=config["eval_interval_episodes"],
+        eval_episodes=config["eval_episodes"],
+        env_error_dir=env_error_dir,
+    )
+
+
+def comparison_trainable(config: dict[str, Any]) -> None:
+    """Tune function trainable: trains ``config["algo"]`` on ``config["env"]`` until its episode budget."""
+    trial_dir = tune.get_context().get_trial_dir()
+    settings = _settings(config, os.path.join(trial_dir, "env_errors") if trial_dir else None)
+    algorithm = build_algorithm_config(config["algo"], settings).build_algo()
+    checkpoint = tune.get_checkpoint()
+    if checkpoint is not None:  # a resumed trial continues where its last checkpoint left it
+        with checkpoint.as_directory() as directory:
+            algorithm.restore_from_path(directory)
+    try:
+        last_checkpoint = time.monotonic()
+        while True:
+            metrics = trial_metrics(algorithm.train())
+            done = metrics["episodes_total"] >= settings.episodes
+            if done or time.monotonic() - last_checkpoint >= CHECKPOINT_INTERVAL_S:
+                with tempfile.TemporaryDirectory() as directory:
+                    algorithm.save_to_path(directory)
+                    tune.report(metrics, checkpoint=tune.Checkpoint.from_directory(directory))
+                last_checkpoint = time.monotonic()
+            else:
+                tune.report(metrics)
+            if done:
+                return
+    finally:
+        algorithm.stop()
+
+
+def trial_resources(config: dict[str, Any]) -> tune.PlacementGroupFactory:
+    """The placement group RLlib itself asks for this trial's algorithm (driver, env runners)."""
+    algorithm_config = build_algorithm_config(config["algo"], _settings(config, None))
+    return algorithm_config.algo_class.default_resource_request(algorithm_config)
+
+
+def trainable() -> Any:
+    """The comparison trainable with its per-trial resources (the same object for a run and its resume)."""
+    return tune.with_resources(comparison_trainable, trial_resources)
+
+
+@dataclass
+class ComparisonOutcome:
+    """Where a comparison left its results, and which trials failed."""
+
+    experiment_path: str
+    trial_paths: dict[str, str]
+    errors: dict[str, str]
+
+
+def _trial_name(trial) -> str:
+    return f"{trial.config['algo']}_seed{trial.config['seed']}"
+
+
+def latest_experiment(storage: str | Path, env: str) -> Path | None:
+    """The newest ``compare_<env>_*`` experiment in ``storage`` (what ``--resume`` continues)."""
+    candidates = sorted(Path(storage).expanduser().resolve().glob(f"{EXPERIMENT_PREFIX}{env}_*"))
+    candidates = [path for path in candidates if tune.Tuner.can_restore(str(path))]
+    return candidates[-1] if candidates else None
+
+
+def run_comparison(
+    *,
+    env: str,
+    algos: Sequence[str],
+    seeds: Sequence[int],
+    episodes: int,
+    storage: str | Path,
+    num_env_runners: int = 0,
+    address: str | None = None,
+    eval_interval_episodes: int | None = None,
+    eval_episodes: int | None = None,
+    resume: bool = False,
+    progress_interval_s: float = 10.0,
+) -> ComparisonOutcome:
+    """Train every algorithm of ``algos`` with every seed of ``seeds`` on ``env`` in one Tune run.
+
+    Args:
+        env: CLI name of the env.
+        algos: CLI names of the algorithms.
+        seeds: trial seeds; every algorithm runs with each.
+        episodes: episode budget of each trial.
+        storage: Tune storage directory; the experiment is a ``compare_<env>_<time>`` folder inside.
+        num_env_runners: remote env runners per trial.
+        address: Ray cluster address; None starts a local Ray with this machine's CPUs.
+        eval_interval_episodes: evaluation interval; default the env's (capped at the budget).
+        eval_episodes: episodes per evaluation; default the env's.
+        resume: continue the newest interrupted comparison of ``env`` in ``storage``; finished
+            trials are kept as they are.
+        progress_interval_s: seconds between progress lines per trial.
+    """
+    env_entry = get_env(env)
+    for algo in algos:
+        get_algorithm(algo)
+    if not algos or not seeds:
+        raise ValueError("compare needs at least one algorithm and one seed")
+    if episodes < 1 or num_env_runners < 0:
+        raise ValueError(f"episodes must be >= 1 and num_env_runners >= 0; got {episodes}, {num_env_runners}")
+    storage_path = Path(storage).expanduser().resolve()
+    previous = latest_experiment(storage_path, env) if resume else None
+    if resume and previous is None:
+        raise ValueError(f"--resume: no comparison of {env!r} to continue in {storage_path}")
+    if address is not None:
+        check_address_reachable(address)
+
+    started_ray = init_ray(address)
+    try:
+        if previous is not None:
+            tuner = tune.Tuner.restore(str(previous), trainable=trainable(), resume_unfinished=True,
+                                       resume_errored=True)
+            experiment_path = previous
+        else:
+            name = f"{EXPERIMENT_PREFIX}{env}_{time.strftime('%Y%m%d-%H%M%S')}"
+            experiment_path = storage_path / name
+            tuner = tune.Tuner(
+                trainable(),
+                param_space={
+                    "env": env,
+                    "algo": tune.grid_search(list(algos)),
+                    "seed": tune.grid_search(list(seeds)),
+                    "episodes": episodes,
+                    "num_env_runners": num_env_runners,
+                    "num_cpus_per_env_runner": cpus_per_env_runner(ray.cluster_resources().get("CPU", 1.0),
+                                                                   num_env_runners),
+                    "eval_interval_episodes": eval_interval_episodes or min(env_entry.eval_interval_episodes,
+                                                                            episodes),
+                    "eval_episodes": eval_episodes or env_entry.eval_episodes,
+                },
+                tune_config=tune.TuneConfig(trial_name_creator=_trial_name, trial_dirname_creator=_trial_name),
+                run_config=tune.RunConfig(
+                    name=name,
+                    storage_path=str(storage_path),
+                    failure_config=tune.FailureConfig(max_failures=0),
+                    callbacks=[ProgressPrinter(budget_episodes=episodes, interval_s=progress_interval_s)],
+                    verbose=0,
+                ),
+            )
+        results = tuner.fit()
+        trial_paths, errors = {}, {}
+        for result in results:
+            label = f"{result.config['algo']}_seed{result.config['seed']}"
+            trial_paths[label] = result.path
+            if result.error is not None:
+                errors[label] = str(result.error)
+        return ComparisonOutcome(str(experiment_path), trial_paths, errors)
+    finally:
+        if started_ray:
+            ray.shutdown()

@@ -1,0 +1,119 @@
+"""`prefvec compare`: one Tune run over algorithms x seeds, common keys, and resuming an interrupted run."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from rllib_prefvec.cli import EXIT_BAD_INPUT, EXIT_OK, main
+from rllib_prefvec.compare import trial_metrics
+
+REPOSITORY = Path(__file__).resolve().parents[1]
+
+
+def test_trial_metrics_keep_the_common_keys_and_the_curriculum():
+    result = {"episodes_total": 12, "env_steps_total": 99, "collision_rate": 0.5, "success_rate": 0.25,
+              "episode_return_mean": -3.0, "eval": {"success_rate": 1.0, "num_episodes": 5},
+              "curriculum": {"task": 1, "w": {"collision": -2.0, "goal": 1.0}, "switched_at_episodes": [6]},
+              "learners": {"huge": "nested"}}
+    metrics = trial_metrics(result)
+    assert metrics["episodes_total"] == 12 and metrics["eval"]["success_rate"] == 1.0
+    assert metrics["eval"]["collision_rate"] != metrics["eval"]["collision_rate"]  # NaN: not measured
+    assert metrics["curriculum"] == {"task": 1, "w": {"collision": -2.0, "goal": 1.0}}
+    assert "learners" not in metrics
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--algos", "dqn,nope"], "unknown algorithm 'nope'"),
+    (["--algos", "dqn,dqn"], "names an algorithm twice"),
+    (["--algos", ","], "at least one algorithm"),
+])
+def test_bad_algorithm_lists_are_refused_before_ray_starts(argv, message, capsys):
+    code = main(["compare", "--env", "gridworld", "--episodes", "10", *argv])
+    assert code == EXIT_BAD_INPUT and message in capsys.readouterr().err
+
+
+@pytest.mark.integration
+def test_resume_with_nothing_to_resume_says_so(tmp_path, capsys):
+    code = main(["compare", "--env", "gridworld", "--algos", "dqn", "--episodes", "10", "--resume",
+                 "--storage", str(tmp_path)])
+    assert code == EXIT_BAD_INPUT and "no comparison of 'gridworld' to continue" in capsys.readouterr().err
+
+
+def progress_rows(trial_dir: Path) -> list[dict]:
+    path = trial_dir / "progress.csv"
+    if not path.exists():
+        return []
+    with open(path) as handle:
+        return list(csv.DictReader(handle))
+
+
+@pytest.mark.integration
+def test_two_algorithms_run_in_one_experiment_with_the_common_keys(tmp_path, capsys):
+    code = main(["compare", "--env", "gridworld", "--algos", "prefvec_d,dqn", "--seeds", "1", "--episodes", "40",
+                 "--eval-episodes", "4", "--storage", str(tmp_path)])
+    assert code == EXIT_OK, capsys.readouterr().err[-3000:]
+    (experiment,) = tmp_path.iterdir()
+    trials = {path.name: path for path in experiment.iterdir() if (path / "progress.csv").exists()}
+    assert set(trials) == {"prefvec_d_seed0", "dqn_seed0"}
+    for name, trial in trials.items():
+        last = progress_rows(trial)[-1]
+        assert int(last["episodes_total"]) >= 40 and int(float(last["eval/num_episodes"])) == 4
+        assert 0.0 <= float(last["success_rate"]) <= 1.0
+        assert ("curriculum/task" in last) == name.startswith("prefvec")
+        assert json.loads((trial / "params.json").read_text())["algo"] == name.split("_seed")[0]
+
+
+RUN_ON_ONE_CPU = textwrap.dedent("""
+    import sys, ray
+    from rllib_prefvec.compare import run_comparison
+    ray.init(num_cpus=1, include_dashboard=False)  # one trial at a time: a known order
+    run_comparison(env="gridworld", algos=["prefvec_d", "dqn"], seeds=[0], episodes=int(sys.argv[2]),
+                   storage=sys.argv[1], eval_episodes=2, resume=sys.argv[3] == "resume", progress_interval_s=1)
+""")
+
+
+def run_comparison_process(storage: Path, episodes: int, mode: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-c", RUN_ON_ONE_CPU, str(storage), str(episodes), mode],
+                            cwd=REPOSITORY, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+
+
+@pytest.mark.integration
+def test_an_interrupted_comparison_resumes_without_redoing_finished_trials(tmp_path):
+    episodes = 300
+    process = run_comparison_process(tmp_path, episodes, "fresh")
+    try:
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline:  # interrupt once the first trial is done and the second has begun
+            experiments = list(tmp_path.glob("compare_gridworld_*"))
+            if experiments and progress_rows(experiments[0] / "dqn_seed0"):
+                break
+            assert process.poll() is None, process.stdout.read()[-3000:]
+            time.sleep(0.5)
+        else:
+            pytest.fail("the second trial never started")
+        os.killpg(process.pid, signal.SIGINT)  # what Ctrl-C sends
+        process.wait(timeout=120)
+    finally:
+        if process.poll() is None:
+            os.killpg(process.pid, signal.SIGKILL)
+    (experiment,) = tmp_path.glob("compare_gridworld_*")
+    finished = progress_rows(experiment / "prefvec_d_seed0")
+    assert int(finished[-1]["episodes_total"]) >= episodes
+    assert int(progress_rows(experiment / "dqn_seed0")[-1]["episodes_total"]) < episodes
+    finished_mtime = (experiment / "prefvec_d_seed0" / "progress.csv").stat().st_mtime_ns
+
+    resumed = run_comparison_process(tmp_path, episodes, "resume")
+    output, _ = resumed.communicate(timeout=400)
+    assert resumed.returncode == 0, output[-3000:]
+    assert list(tmp_path.glob("compare_gridworld_*")) == [experiment]  # the same experiment, continued
+    assert (experiment / "prefvec_d_seed0" / "progress.csv").stat().st_mtime_ns == finished_mtime  # not redone
+    assert int(progress_rows(experiment / "dqn_seed0")[-1]["episodes_total"]) >= episodes
