@@ -86,7 +86,26 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--resume", action="store_true",
                          help="continue the newest interrupted comparison of --env in --storage; finished "
                               "trials are not redone")
+
+    report = commands.add_parser("report", help="tables (markdown, CSV) and plots of a comparison experiment")
+    report.add_argument("experiment", help="the experiment folder `prefvec compare` printed")
+    report.add_argument("--out", default=None, help="output folder (default: <experiment>/report)")
     return parser
+
+
+def _report(args: argparse.Namespace) -> int:
+    from rllib_prefvec.report import write_report
+
+    try:
+        written = write_report(args.experiment, args.out)
+    except (ValueError, FileNotFoundError, NotADirectoryError) as error:
+        print(f"prefvec report: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    for path in written:
+        if path.suffix == ".md":
+            print(path.read_text())
+    print("prefvec report: wrote " + ", ".join(str(path) for path in written))
+    return EXIT_OK
 
 
 def _compare(args: argparse.Namespace) -> int:
@@ -171,6 +190,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _train(args)
     if args.command == "compare":
         return _compare(args)
+    if args.command == "report":
+        return _report(args)
     raise AssertionError(f"unhandled command {args.command}")
 
 

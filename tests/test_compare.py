@@ -69,6 +69,12 @@ def test_two_algorithms_run_in_one_experiment_with_the_common_keys(tmp_path, cap
         assert 0.0 <= float(last["success_rate"]) <= 1.0
         assert ("curriculum/task" in last) == name.startswith("prefvec")
         assert json.loads((trial / "params.json").read_text())["algo"] == name.split("_seed")[0]
+    # The report reads this real experiment back.
+    assert main(["report", str(experiment)]) == EXIT_OK
+    report = (experiment / "report" / "gridworld.md").read_text()
+    assert "| dqn | 1 |" in report and "| prefvec_d | 1 |" in report
+    assert (experiment / "report" / "gridworld_comparison.png").stat().st_size > 0
+    assert (experiment / "report" / "gridworld_curricula.png").stat().st_size > 0
 
 
 RUN_ON_ONE_CPU = textwrap.dedent("""

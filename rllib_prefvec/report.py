@@ -1,0 +1,191 @@
+"""``prefvec report``: a comparison experiment's table (markdown, CSV) and Fig. 2-style plots.
+
+Works on a finished or a partial experiment: every trial folder with a ``progress.csv`` counts.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from rllib_prefvec.results import episodes_to_threshold, evaluation_rounds, load_progress, mean_std
+
+TABLE_COLUMNS = ("algorithm", "seeds", "final eval success", "final eval collisions", "best eval success",
+                 "best eval collisions", "episodes to success ≥ 90% & collisions ≤ 2%", "wall time per run")
+CURVE_POINTS = 100
+
+
+@dataclass
+class Trial:
+    """One trial of an experiment, read back from its folder."""
+
+    env: str
+    algo: str
+    seed: int
+    progress: pd.DataFrame
+    rounds: pd.DataFrame
+
+
+def load_trials(experiment_dir: str | Path) -> list[Trial]:
+    """Every trial of ``experiment_dir`` that has reported at least once, in a stable order."""
+    trials = []
+    for trial_dir in sorted(Path(experiment_dir).iterdir()):
+        params_file, progress_file = trial_dir / "params.json", trial_dir / "progress.csv"
+        if not (params_file.is_file() and progress_file.is_file() and progress_file.stat().st_size > 0):
+            continue
+        params = json.loads(params_file.read_text())
+        if "algo" not in params:
+            continue  # not a comparison trial
+        progress = load_progress(trial_dir)
+        trials.append(Trial(params["env"], params["algo"], int(params["seed"]), progress, evaluation_rounds(progress)))
+    if not trials:
+        raise ValueError(f"{experiment_dir} holds no comparison trials with results "
+                         "(expected the folder `prefvec compare` printed)")
+    return trials
+
+
+def summary_table(trials: list[Trial]) -> pd.DataFrame:
+    """One row per (env, algorithm): final and best evaluation rates (mean ± std over seeds) and more."""
+    rows = []
+    for (env, algo), group in _groups(trials).items():
+        final_success = [t.rounds["success_rate"].iloc[-1] if len(t.rounds) else np.nan for t in group]
+        final_collision = [t.rounds["collision_rate"].iloc[-1] if len(t.rounds) else np.nan for t in group]
+        best_success = [t.rounds["success_rate"].max() if len(t.rounds) else np.nan for t in group]
+        best_collision = [t.rounds["collision_rate"].min() if len(t.rounds) else np.nan for t in group]
+        reached = [episodes_to_threshold(t.rounds) for t in group]
+        never = sum(1 for value in reached if value != value)
+        to_threshold = "never" if never == len(group) else mean_std(reached)
+        if 0 < never < len(group):
+            to_threshold += f" ({never} of {len(group)} never)"
+        wall = [float(t.progress["time_total_s"].iloc[-1]) for t in group if "time_total_s" in t.progress]
+        rows.append({
+            "env": env,
+            "algorithm": algo,
+            "seeds": len(group),
+            "final eval success": mean_std(final_success),
+            "final eval collisions": mean_std(final_collision),
+            "best eval success": mean_std(best_success),
+            "best eval collisions": mean_std(best_collision),
+            "episodes to success ≥ 90% & collisions ≤ 2%": to_threshold,
+            "wall time per run": f"{np.mean(wall) / 60:.1f} min" if wall else "n/a",
+        })
+    return pd.DataFrame(rows)
+
+
+def markdown_table(table: pd.DataFrame) -> str:
+    """The summary table of one env as markdown."""
+    lines = ["| " + " | ".join(TABLE_COLUMNS) + " |", "| " + " | ".join("---" for _ in TABLE_COLUMNS) + " |"]
+    for _, row in table.iterrows():
+        lines.append("| " + " | ".join(str(row[column]) for column in TABLE_COLUMNS) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def mean_curve(rounds: list[pd.DataFrame], column: str, points: int = CURVE_POINTS) -> tuple[np.ndarray, ...]:
+    """(episodes, mean, std) of an evaluation ``column`` over seeds, on the episodes all seeds cover.
+
+    Seeds evaluate at slightly different episode counts, so each is interpolated onto one grid.
+    """
+    usable = [r for r in rounds if len(r)]
+    if not usable:
+        return np.array([]), np.array([]), np.array([])
+    start = max(r["at_episodes"].iloc[0] for r in usable)
+    end = min(r["at_episodes"].iloc[-1] for r in usable)
+    grid = np.linspace(start, end, points) if end > start else np.array([float(end)])
+    values = np.stack([np.interp(grid, r["at_episodes"], r[column]) for r in usable])
+    return grid, values.mean(axis=0), values.std(axis=0)
+
+
+def plot_comparison(trials: list[Trial], env: str, path: Path) -> None:
+    """The paper's Fig. 2 layout: collision rate on top, success rate below, x = training episodes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
+    for (group_env, algo), group in _groups(trials).items():
+        if group_env != env:
+            continue
+        for axis, column in ((top, "collision_rate"), (bottom, "success_rate")):
+            episodes, mean, std = mean_curve([t.rounds for t in group], column)
+            if episodes.size:
+                line, = axis.plot(episodes, mean, label=f"{algo} ({len(group)} seeds)")
+                axis.fill_between(episodes, np.clip(mean - std, 0, 1), np.clip(mean + std, 0, 1),
+                                  color=line.get_color(), alpha=0.2)
+    top.set_ylabel("collision rate")
+    bottom.set_ylabel("success rate")
+    bottom.set_xlabel("training episodes")
+    for axis in (top, bottom):
+        axis.set_ylim(-0.02, 1.02)
+        axis.grid(alpha=0.3)
+    top.set_title(f"{env}: evaluation under w_T (mean ± std over seeds)")
+    top.legend(loc="best", fontsize="small")
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+
+
+def plot_curricula(trials: list[Trial], env: str, path: Path) -> bool:
+    """Each PrefVeC trial's active preference over training episodes, task switches marked.
+
+    Returns False (and writes nothing) when the experiment has no PrefVeC trial for ``env``.
+    """
+    curriculum_trials = [t for t in trials if t.env == env and "curriculum/task" in t.progress]
+    if not curriculum_trials:
+        return False
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(len(curriculum_trials), 1, sharex=True, squeeze=False,
+                                figsize=(7, 1.8 + 1.6 * len(curriculum_trials)))
+    for axis, trial in zip(axes[:, 0], curriculum_trials):
+        episodes = trial.progress["episodes_total"].to_numpy()
+        weights = [c for c in trial.progress.columns if c.startswith("curriculum/w/")]
+        for column in weights:
+            values = trial.progress[column].to_numpy(dtype=float)
+            if np.ptp(values) > 0:  # only the components the curriculum moves
+                axis.step(episodes, values, where="post", label=column.removeprefix("curriculum/w/"))
+        tasks = trial.progress["curriculum/task"].to_numpy()
+        for switch in episodes[1:][np.diff(tasks) != 0]:
+            axis.axvline(switch, color="grey", linestyle=":", linewidth=1)
+        axis.set_yscale("symlog", linthresh=1.0)
+        axis.set_ylabel(f"{trial.algo}\nseed {trial.seed}", fontsize="small")
+        axis.grid(alpha=0.3)
+        axis.legend(loc="lower left", fontsize="x-small")
+    axes[0, 0].set_title(f"{env}: active preference w per task (dotted: task switches)")
+    axes[-1, 0].set_xlabel("training episodes")
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+    return True
+
+
+def write_report(experiment_dir: str | Path, out_dir: str | Path | None = None) -> list[Path]:
+    """Write ``<env>.md``, ``<env>.csv``, ``<env>_comparison.png`` and ``<env>_curricula.png``; return them."""
+    trials = load_trials(experiment_dir)
+    out = Path(out_dir) if out_dir is not None else Path(experiment_dir) / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    table = summary_table(trials)
+    written = []
+    for env in sorted(table["env"].unique()):
+        env_table = table[table["env"] == env]
+        (out / f"{env}.md").write_text(f"## {env}\n\n" + markdown_table(env_table))
+        env_table.to_csv(out / f"{env}.csv", index=False)
+        plot_comparison(trials, env, out / f"{env}_comparison.png")
+        written += [out / f"{env}.md", out / f"{env}.csv", out / f"{env}_comparison.png"]
+        if plot_curricula(trials, env, out / f"{env}_curricula.png"):
+            written.append(out / f"{env}_curricula.png")
+    return written
+
+
+def _groups(trials: list[Trial]) -> dict[tuple[str, str], list[Trial]]:
+    groups: dict[tuple[str, str], list[Trial]] = {}
+    for trial in sorted(trials, key=lambda t: (t.env, t.algo, t.seed)):
+        groups.setdefault((trial.env, trial.algo), []).append(trial)
+    return groups

@@ -1,0 +1,71 @@
+"""`prefvec report` on a hand-made experiment folder whose table is known in advance."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from rllib_prefvec.cli import EXIT_BAD_INPUT, EXIT_OK, main
+from rllib_prefvec.report import load_trials, mean_curve, summary_table
+
+
+def write_trial(experiment, algo, seed, at_episodes, success, collision, tasks=None):
+    trial = experiment / f"{algo}_seed{seed}"
+    trial.mkdir(parents=True)
+    (trial / "params.json").write_text(json.dumps({"env": "gridworld", "algo": algo, "seed": seed}))
+    columns = {"episodes_total": at_episodes, "eval/at_episodes": at_episodes, "eval/success_rate": success,
+               "eval/collision_rate": collision, "time_total_s": [60.0 * (i + 1) for i in range(len(at_episodes))]}
+    if tasks is not None:
+        columns["curriculum/task"] = tasks
+        columns["curriculum/w/collision"] = [[0.0, -50.0, -1000.0][t] for t in tasks]
+        columns["curriculum/w/goal"] = [1.0] * len(tasks)
+    pd.DataFrame(columns).to_csv(trial / "progress.csv", index=False)
+
+
+@pytest.fixture
+def experiment(tmp_path):
+    folder = tmp_path / "compare_gridworld_x"
+    write_trial(folder, "dqn", 0, [100, 200], [0.0, 0.0], [0.0, 0.0])
+    write_trial(folder, "dqn", 1, [100, 200], [0.0, 0.2], [0.5, 0.0])
+    write_trial(folder, "prefvec_d", 0, [100, 200, 300], [0.5, 0.95, 0.9], [0.1, 0.01, 0.0], tasks=[0, 1, 2])
+    write_trial(folder, "prefvec_d", 1, [100, 200, 300], [0.0, 0.5, 1.0], [0.0, 0.1, 0.0], tasks=[0, 1, 2])
+    (folder / "not_a_trial").mkdir()
+    return folder
+
+
+def test_the_table_holds_the_hand_computed_numbers(experiment):
+    table = summary_table(load_trials(experiment)).set_index("algorithm")
+    assert table.loc["dqn", "seeds"] == 2
+    assert table.loc["dqn", "final eval success"] == "0.100 ± 0.100"  # finals 0.0 and 0.2
+    assert table.loc["dqn", "best eval collisions"] == "0.000 ± 0.000"
+    assert table.loc["dqn", "episodes to success ≥ 90% & collisions ≤ 2%"] == "never"
+    assert table.loc["prefvec_d", "final eval success"] == "0.950 ± 0.050"  # finals 0.9 and 1.0
+    assert table.loc["prefvec_d", "best eval success"] == "0.975 ± 0.025"  # bests 0.95 and 1.0
+    # seed 0 first meets both thresholds at 200 episodes, seed 1 at 300
+    assert table.loc["prefvec_d", "episodes to success ≥ 90% & collisions ≤ 2%"] == "250.000 ± 50.000"
+    assert table.loc["prefvec_d", "wall time per run"] == "3.0 min"
+
+
+def test_mean_curve_interpolates_seeds_onto_the_episodes_they_share():
+    rounds = [pd.DataFrame({"at_episodes": [0, 100], "success_rate": [0.0, 1.0]}),
+              pd.DataFrame({"at_episodes": [0, 50, 100], "success_rate": [0.0, 0.0, 0.0]})]
+    episodes, mean, std = mean_curve(rounds, "success_rate", points=3)
+    np.testing.assert_allclose(episodes, [0, 50, 100])
+    np.testing.assert_allclose(mean, [0.0, 0.25, 0.5])
+    np.testing.assert_allclose(std, [0.0, 0.25, 0.5])
+
+
+def test_the_command_writes_tables_and_plots(experiment, tmp_path, capsys):
+    out = tmp_path / "report"
+    assert main(["report", str(experiment), "--out", str(out)]) == EXIT_OK
+    assert "| prefvec_d | 2 |" in capsys.readouterr().out
+    for name in ("gridworld.md", "gridworld.csv", "gridworld_comparison.png", "gridworld_curricula.png"):
+        assert (out / name).stat().st_size > 0
+    assert (out / "gridworld_comparison.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert len(pd.read_csv(out / "gridworld.csv")) == 2
+
+
+def test_a_folder_without_trials_is_a_clear_error(tmp_path, capsys):
+    assert main(["report", str(tmp_path)]) == EXIT_BAD_INPUT
+    assert "holds no comparison trials" in capsys.readouterr().err
