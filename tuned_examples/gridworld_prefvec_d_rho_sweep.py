@@ -1,0 +1,71 @@
+"""A user's Tune sweep: PrefVeC_D on GridWorld over the dynamic rule's ρ and seeds, with `tune.run`.
+
+The config is a plain PrefVeCConfig; Tune's search spaces go into its dict (`config.to_dict()`),
+and `tune.run(PrefVeC, config=...)` runs one trial per (ρ, seed). Each trial reports the common
+keys of DESIGN.md §7 (through the same metrics callback `prefvec train` uses) and its curriculum.
+
+How to run:
+    .venv/bin/python tuned_examples/gridworld_prefvec_d_rho_sweep.py [--episodes 2000] \
+        [--rhos 0.05,0.1,0.3] [--seeds 3] [--storage prefvec_results]
+
+Results to expect: one trial per (ρ, seed) in <storage>/gridworld_rho_sweep; the table printed at
+the end has the last evaluation success/collision rate, the number of tasks the rule built and its
+last preference per trial. No sweep was run at a useful budget yet (the test runs 2 iterations).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+from pathlib import Path
+
+from ray import tune
+
+from rllib_prefvec import PrefVeC, PrefVeCConfig
+from rllib_prefvec.metrics_callback import EVALUATE_ON_DEMAND, EpisodeOutcomeMetrics
+
+
+def sweep_config(episodes: int, rhos: list[float], seeds: list[int], eval_episodes: int = 100) -> dict:
+    """PrefVeC_D's config dict with Tune grid searches over ``rho`` and ``seed``."""
+    config = (
+        PrefVeCConfig()
+        .environment("rllib_prefvec.envs:prefvec/GridWorld-v0")
+        .curriculum(mode="dynamic", rho=0.1, max_tasks=6, budget_episodes=episodes)
+        .callbacks(functools.partial(EpisodeOutcomeMetrics, eval_interval_episodes=min(500, episodes),
+                                     budget_episodes=episodes))
+        .evaluation(evaluation_interval=EVALUATE_ON_DEMAND, evaluation_duration=eval_episodes,
+                    evaluation_duration_unit="episodes", evaluation_config={"explore": False})
+        .fault_tolerance(restart_failed_env_runners=False)
+    )
+    return {**config.to_dict(), "rho": tune.grid_search(rhos), "seed": tune.grid_search(seeds)}
+
+
+def run_sweep(episodes: int, rhos: list[float], seeds: list[int], storage: str,
+              stop: dict | None = None, eval_episodes: int = 100):
+    """Run the sweep; stops each trial at ``episodes`` (or at ``stop``)."""
+    return tune.run(PrefVeC, config=sweep_config(episodes, rhos, seeds, eval_episodes),
+                    stop=stop or {"episodes_total": episodes}, name="gridworld_rho_sweep",
+                    storage_path=str(Path(storage).resolve()), verbose=1)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=2000)
+    parser.add_argument("--rhos", default="0.05,0.1,0.3")
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--storage", default="prefvec_results")
+    parser.add_argument("--iterations", type=int, default=None, help="stop after this many iterations instead")
+    args = parser.parse_args()
+    stop = {"training_iteration": args.iterations} if args.iterations else None
+    analysis = run_sweep(args.episodes, [float(r) for r in args.rhos.split(",")], list(range(args.seeds)),
+                         args.storage, stop=stop, eval_episodes=10 if args.iterations else 100)
+    print("| rho | seed | eval success | eval collisions | tasks | last w |\n| --- | --- | --- | --- | --- | --- |")
+    for trial in analysis.trials:
+        result = trial.last_result
+        print(f"| {trial.config['rho']} | {trial.config['seed']} | {result['eval']['success_rate']:.2f} | "
+              f"{result['eval']['collision_rate']:.2f} | {result['curriculum']['task'] + 1} | "
+              f"{result['curriculum']['w']} |")
+
+
+if __name__ == "__main__":
+    main()
