@@ -146,6 +146,21 @@ def _compare(args: argparse.Namespace) -> int:
     return EXIT_TRIAL_FAILED if outcome.errors else EXIT_OK
 
 
+def _train_through_compare(args: argparse.Namespace) -> int:
+    """OmniSafe algorithms are not RLlib trainables: one seed of them runs as a one-trial comparison."""
+    from rllib_prefvec.compare import run_comparison
+
+    print(f"prefvec train: {args.algo} (OmniSafe, in its own process) on {args.env}, {args.episodes} episodes, "
+          f"seed {args.seed}", flush=True)
+    outcome = run_comparison(env=args.env, algos=[args.algo], seeds=[args.seed], episodes=args.episodes,
+                             storage=args.storage, address=args.address, eval_interval_episodes=args.eval_interval,
+                             eval_episodes=args.eval_episodes)
+    for label, error in outcome.errors.items():
+        print(f"prefvec train: the trial failed: {error}", file=sys.stderr)
+    print(f"prefvec train: {'failed' if outcome.errors else 'done'}. Results: {outcome.experiment_path}")
+    return EXIT_TRIAL_FAILED if outcome.errors else EXIT_OK
+
+
 def _train(args: argparse.Namespace) -> int:
     try:
         get_env(args.env)
@@ -155,6 +170,8 @@ def _train(args: argparse.Namespace) -> int:
     except (ValueError, ConnectionError) as error:
         print(f"prefvec train: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    if get_algorithm(args.algo).kind == "omnisafe":
+        return _train_through_compare(args)
 
     from rllib_prefvec.harness import run_training
 

@@ -52,9 +52,29 @@ def _settings(config: dict[str, Any], env_error_dir: str | None) -> TrialSetting
     )
 
 
+def omnisafe_metrics(record: dict[str, Any]) -> dict[str, Any]:
+    """An OmniSafe worker's epoch record in the layout RLlib trials report (DESIGN.md §7)."""
+    metrics: dict[str, Any] = {key: record.get(key, float("nan")) for key in COMMON_KEYS}
+    metrics["eval"] = {key: record.get(f"eval/{key}", float("nan")) for key in EVAL_KEYS}
+    metrics["omnisafe"] = {key.removeprefix("omnisafe/"): value for key, value in record.items()
+                           if key.startswith("omnisafe/") and key != "omnisafe/log_dir"}
+    return metrics
+
+
+def _run_omnisafe_trial(config: dict[str, Any], trial_dir: str) -> None:
+    # OmniSafe trains in its own worker process and has no checkpoint Tune could resume from: a
+    # resumed OmniSafe trial starts again.
+    run = get_algorithm(config["algo"]).resolve_builder()
+    run(config["algo"], config["env"], config["episodes"], config["seed"], os.path.join(trial_dir, "omnisafe"),
+        threads=1, eval_interval=config["eval_interval_episodes"], eval_episodes=config["eval_episodes"],
+        on_record=lambda record: tune.report(omnisafe_metrics(record)))
+
+
 def comparison_trainable(config: dict[str, Any]) -> None:
     """Tune function trainable: trains ``config["algo"]`` on ``config["env"]`` until its episode budget."""
     trial_dir = tune.get_context().get_trial_dir()
+    if get_algorithm(config["algo"]).kind == "omnisafe":
+        return _run_omnisafe_trial(config, trial_dir)
     settings = _settings(config, os.path.join(trial_dir, "env_errors") if trial_dir else None)
     algorithm = build_algorithm_config(config["algo"], settings).build_algo()
     checkpoint = tune.get_checkpoint()
@@ -81,6 +101,8 @@ def comparison_trainable(config: dict[str, Any]) -> None:
 
 def trial_resources(config: dict[str, Any]) -> tune.PlacementGroupFactory:
     """The placement group RLlib itself asks for this trial's algorithm (driver, env runners)."""
+    if get_algorithm(config["algo"]).kind == "omnisafe":
+        return tune.PlacementGroupFactory([{"CPU": 1.0}])  # the trial waits; its worker trains on one thread
     algorithm_config = build_algorithm_config(config["algo"], _settings(config, None))
     return algorithm_config.algo_class.default_resource_request(algorithm_config)
 

@@ -51,11 +51,14 @@ class AlgorithmEntry:
             that sets the algorithm's own hyper-parameters; the harness adds env, resources,
             metrics, evaluation and seed.
         description: one line for ``--help``.
+        kind: ``"rllib"`` (``build_config`` returns an RLlib AlgorithmConfig) or ``"omnisafe"``
+            (``build_config`` names the function that trains it in its own process).
     """
 
     name: str
     build_config: str
     description: str
+    kind: str = "rllib"
 
     def resolve_builder(self) -> Callable[..., Any]:
         """Import and return the config builder."""
@@ -129,6 +132,18 @@ ALGORITHMS: dict[str, AlgorithmEntry] = {
         name="sac",
         build_config="baselines.rllib_baselines:sac_config",
         description="RLlib SAC (discrete actions) on the scalar imbalanced reward phi . w_T",
+    ),
+    "cpo": AlgorithmEntry(
+        name="cpo",
+        build_config="baselines.omnisafe_runner:run_omnisafe",
+        description="OmniSafe CPO: reward phi . w_T without collisions, cost = collisions (limit 2%)",
+        kind="omnisafe",
+    ),
+    "p3o": AlgorithmEntry(
+        name="p3o",
+        build_config="baselines.omnisafe_runner:run_omnisafe",
+        description="OmniSafe P3O: reward phi . w_T without collisions, cost = collisions (limit 2%)",
+        kind="omnisafe",
     ),
 }
 

@@ -56,13 +56,13 @@ def progress_rows(trial_dir: Path) -> list[dict]:
 
 
 @pytest.mark.integration
-def test_two_algorithms_run_in_one_experiment_with_the_common_keys(tmp_path, capsys):
-    code = main(["compare", "--env", "gridworld", "--algos", "prefvec_d,dqn", "--seeds", "1", "--episodes", "40",
+def test_rllib_prefvec_and_omnisafe_trials_run_in_one_experiment_with_the_common_keys(tmp_path, capsys):
+    code = main(["compare", "--env", "gridworld", "--algos", "prefvec_d,dqn,cpo", "--seeds", "1", "--episodes", "40",
                  "--eval-episodes", "4", "--storage", str(tmp_path)])
     assert code == EXIT_OK, capsys.readouterr().err[-3000:]
     (experiment,) = tmp_path.iterdir()
     trials = {path.name: path for path in experiment.iterdir() if (path / "progress.csv").exists()}
-    assert set(trials) == {"prefvec_d_seed0", "dqn_seed0"}
+    assert set(trials) == {"prefvec_d_seed0", "dqn_seed0", "cpo_seed0"}
     for name, trial in trials.items():
         last = progress_rows(trial)[-1]
         assert int(last["episodes_total"]) >= 40 and int(float(last["eval/num_episodes"])) == 4
@@ -72,7 +72,7 @@ def test_two_algorithms_run_in_one_experiment_with_the_common_keys(tmp_path, cap
     # The report reads this real experiment back.
     assert main(["report", str(experiment)]) == EXIT_OK
     report = (experiment / "report" / "gridworld.md").read_text()
-    assert "| dqn | 1 |" in report and "| prefvec_d | 1 |" in report
+    assert "| dqn | 1 |" in report and "| prefvec_d | 1 |" in report and "| cpo | 1 |" in report
     assert (experiment / "report" / "gridworld_comparison.png").stat().st_size > 0
     assert (experiment / "report" / "gridworld_curricula.png").stat().st_size > 0
 

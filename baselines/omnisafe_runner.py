@@ -1,0 +1,409 @@
+"""Train OmniSafe 0.5.0's CPO or P3O on one of our envs and stream per-epoch records (DESIGN.md §6, §7).
+
+Training runs in a separate worker process (multiprocessing "spawn"): OmniSafe's ``seed_all`` sets
+``torch.use_deterministic_algorithms(True)`` for the whole process (omnisafe/utils/tools.py:157),
+and ``import omnisafe`` installs a ``safety_gymnasium`` stand-in; neither may leak into the caller
+(a Ray Tune trial, say). The worker sends one record per OmniSafe epoch through a
+``multiprocessing`` queue; ``run_omnisafe`` hands each to ``on_record`` in the calling process as it
+arrives, and returns them all at the end.
+
+Budget: we count episodes, OmniSafe counts steps. An epoch is ``episodes_per_epoch`` episodes'
+worth of the env's ``max_episode_steps``, so every epoch finishes at least ``episodes_per_epoch``
+episodes; OmniSafe gets enough epochs for the budget if all episodes ran to the time limit, and
+the worker stops it after the first epoch that reaches the budget (so ``episodes_total`` may
+exceed ``episodes`` by up to one epoch's episodes).
+
+Records (all numeric, except ``omnisafe/log_dir``): ``epoch``, ``episodes_total``,
+``env_steps_total``, ``episodes_this_epoch``; over the last 100 training episodes
+``collision_rate``, ``success_rate``, ``episode_return_mean`` (full φ·w_T return) and
+``episode_len_mean``; OmniSafe's own 50-episode moving averages ``omnisafe/EpRet``, ``omnisafe/EpCost``,
+``omnisafe/EpLen``; the deterministic policy's latest evaluation ``eval/collision_rate``,
+``eval/success_rate``, ``eval/episode_return_mean``, ``eval/num_episodes``, ``eval/at_episodes``
+(repeated between rounds, NaN / -1 before the first, as ``rllib_prefvec.metrics_callback`` does);
+``time_total_s``, ``worker_pid`` and ``done`` (True on the last record).
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib.util
+import math
+import multiprocessing as mp
+import os
+import queue as queue_module
+import sys
+import time
+import traceback
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+from baselines.omnisafe_cmdp import DEFAULT_COST_LIMIT, OMNISAFE_ENV_IDS, resolve_env_entry
+
+ALGORITHMS: dict[str, str] = {"cpo": "CPO", "p3o": "P3O"}
+WINDOW = 100
+# Evaluation episodes draw from their own seed stream, as RLlib's evaluation env runners do.
+EVAL_SEED_OFFSET = 10_000
+HIDDEN_SIZES = [64, 32]
+LEARNING_RATE = 1e-3
+WORKER_LOG = "omnisafe_worker.log"
+
+Record = dict[str, Any]
+
+
+@dataclass(frozen=True)
+class OmniSafeRunSpec:
+    """A validated run, as sent to the worker process (picklable); fields as in ``run_omnisafe``, plus:
+
+    :param gym_id: gymnasium id of the env.
+    :param steps_per_epoch: OmniSafe's ``algo_cfgs.steps_per_epoch``.
+    :param epochs: the most epochs OmniSafe runs (enough for the budget at the time limit).
+    """
+
+    algo: str
+    gym_id: str
+    episodes: int
+    seed: int
+    output_dir: str
+    threads: int
+    steps_per_epoch: int
+    epochs: int
+    eval_interval: int
+    eval_episodes: int
+    cost_limit: float
+    env_config: dict[str, Any] = field(default_factory=dict)
+    custom_cfgs: dict[str, Any] = field(default_factory=dict)
+    quiet: bool = True
+
+
+def _deep_merge(base: Mapping[str, Any], update: Mapping[str, Any]) -> dict[str, Any]:
+    merged = dict(base)
+    for key, value in update.items():
+        if isinstance(value, Mapping) and isinstance(merged.get(key), Mapping):
+            merged[key] = _deep_merge(merged[key], value)
+        else:
+            merged[key] = value
+    return merged
+
+
+def omnisafe_custom_cfgs(spec: OmniSafeRunSpec) -> dict[str, Any]:
+    """The ``custom_cfgs`` given to ``omnisafe.Agent`` for ``spec``.
+
+    The paper's MLP 64-32 for actor and critics, lr 1e-3 where the algorithm has one (CPO's actor
+    step is set by its trust region, so its actor lr stays None), a constant lr (the epoch count is
+    only an upper bound, so a linear decay would end at an arbitrary point), no TensorBoard.
+    """
+    actor: dict[str, Any] = {"hidden_sizes": list(HIDDEN_SIZES)}
+    if spec.algo != "cpo":
+        actor["lr"] = LEARNING_RATE
+    ours = {
+        "seed": spec.seed,
+        "train_cfgs": {"device": "cpu", "torch_threads": spec.threads, "vector_env_nums": 1, "parallel": 1,
+                       "total_steps": spec.steps_per_epoch * spec.epochs},
+        "algo_cfgs": {"steps_per_epoch": spec.steps_per_epoch, "cost_limit": float(spec.cost_limit)},
+        "logger_cfgs": {"log_dir": spec.output_dir, "use_tensorboard": False, "use_wandb": False},
+        "model_cfgs": {"linear_lr_decay": False, "actor": actor,
+                       "critic": {"hidden_sizes": list(HIDDEN_SIZES), "lr": LEARNING_RATE}},
+    }
+    return _deep_merge(ours, spec.custom_cfgs)
+
+
+def _default_cfgs(algo: str) -> dict[str, Any]:
+    """OmniSafe's YAML defaults of ``algo``, read without importing OmniSafe (~10 s)."""
+    import yaml
+
+    found = importlib.util.find_spec("omnisafe")
+    if found is None or not found.submodule_search_locations:
+        raise ModuleNotFoundError("OmniSafe is not installed; run `make install` (see baselines/omnisafe_compat.py)")
+    path = Path(list(found.submodule_search_locations)[0]) / "configs" / "on-policy" / f"{ALGORITHMS[algo]}.yaml"
+    return yaml.safe_load(path.read_text(encoding="utf-8"))["defaults"]
+
+
+def _check_cfg_keys(cfgs: Mapping[str, Any], defaults: Mapping[str, Any], prefix: str = "") -> None:
+    # OmniSafe's own check (tools.py:256-279) stops at the first None value; check every key.
+    for key, value in cfgs.items():
+        if key not in defaults:
+            hint = (" (OmniSafe's CPO/P3O configs have no env_cfgs; pass env_config= instead)"
+                    if key == "env_cfgs" else "")
+            raise KeyError(f"custom_cfgs key '{prefix}{key}' is not an OmniSafe setting of this algorithm{hint}")
+        if isinstance(value, Mapping) and isinstance(defaults[key], Mapping):
+            _check_cfg_keys(value, defaults[key], f"{prefix}{key}.")
+
+
+def _positive_int(name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"{name} must be a positive integer; got {value!r}")
+    return value
+
+
+def make_run_spec(algo: str, env_name: str, episodes: int, seed: int, output_dir: str, threads: int = 1, *,
+                  eval_interval: int | None = None, eval_episodes: int | None = None,
+                  episodes_per_epoch: int = 20, cost_limit: float = DEFAULT_COST_LIMIT,
+                  env_config: Mapping[str, Any] | None = None, custom_cfgs: Mapping[str, Any] | None = None,
+                  quiet: bool = True) -> OmniSafeRunSpec:
+    """Validate ``run_omnisafe``'s arguments (same meaning) into a spec; raises ValueError/KeyError."""
+    if not isinstance(algo, str) or algo.lower() not in ALGORITHMS:
+        raise ValueError(f"unknown algo {algo!r}; choose one of: {', '.join(ALGORITHMS)}")
+    algo = algo.lower()
+    entry = resolve_env_entry(env_name)
+    _positive_int("episodes", episodes)
+    _positive_int("threads", threads)
+    _positive_int("episodes_per_epoch", episodes_per_epoch)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer; got {seed!r}")
+    if not isinstance(cost_limit, (int, float)) or not math.isfinite(cost_limit) or cost_limit < 0:
+        raise ValueError(f"cost_limit must be a finite number >= 0; got {cost_limit!r}")
+    eval_interval = _positive_int("eval_interval", eval_interval if eval_interval is not None
+                                  else min(entry.eval_interval_episodes, episodes))
+    eval_episodes = _positive_int("eval_episodes", eval_episodes if eval_episodes is not None else entry.eval_episodes)
+    custom = copy.deepcopy(dict(custom_cfgs or {}))
+    _check_cfg_keys(custom, _default_cfgs(algo))
+    steps_per_epoch = episodes_per_epoch * entry.max_episode_steps
+    return OmniSafeRunSpec(
+        algo=algo, gym_id=entry.gym_id, episodes=episodes, seed=seed,
+        output_dir=str(Path(output_dir).expanduser().resolve()), threads=threads,
+        steps_per_epoch=steps_per_epoch, epochs=math.ceil(episodes / episodes_per_epoch),
+        eval_interval=eval_interval, eval_episodes=eval_episodes, cost_limit=float(cost_limit),
+        env_config=dict(env_config or {}), custom_cfgs=custom, quiet=quiet,
+    )
+
+
+def run_omnisafe(algo: str, env_name: str, episodes: int, seed: int, output_dir: str, threads: int = 1, *,
+                 eval_interval: int | None = None, eval_episodes: int | None = None,
+                 episodes_per_epoch: int = 20, cost_limit: float = DEFAULT_COST_LIMIT,
+                 env_config: Mapping[str, Any] | None = None, custom_cfgs: Mapping[str, Any] | None = None,
+                 on_record: Callable[[Record], None] | None = None, quiet: bool = True,
+                 poll_interval_s: float = 1.0) -> list[Record]:
+    """Train OmniSafe ``algo`` on ``env_name`` for ``episodes`` episodes in a worker process.
+
+    :param algo: ``"cpo"`` or ``"p3o"``.
+    :param env_name: CLI name (``"gridworld"``), gymnasium id or OmniSafe id of the env.
+    :param episodes: training budget in episodes (>= 1).
+    :param seed: seed of OmniSafe (torch, numpy) and of the training env.
+    :param output_dir: directory for OmniSafe's logs and model files.
+    :param threads: torch threads of the worker.
+    :param eval_interval: evaluate the deterministic policy every this many training episodes
+        (and at the first and last epoch); default the env's, capped at ``episodes``.
+    :param eval_episodes: episodes per evaluation round; default the env's.
+    :param episodes_per_epoch: an epoch is this many episodes' worth of the env's time limit in steps.
+    :param cost_limit: OmniSafe's cost limit, in expected collisions per episode (0.02: <= 2%).
+    :param env_config: keyword arguments of the training env (the evaluation env adds the
+        registry's evaluation config, e.g. ``backend="traci"`` for Merge).
+    :param custom_cfgs: more OmniSafe ``custom_cfgs``, merged over ours (keys checked up front).
+    :param on_record: called in this process with each epoch's record as it arrives.
+    :param quiet: write the worker's stdout/stderr (OmniSafe's tables, progress bars) to
+        ``output_dir/omnisafe_worker.log`` instead of this process's.
+    :param poll_interval_s: how often to check that the worker is still alive while waiting.
+    :return: all records, oldest first.
+    :raises RuntimeError: if the worker fails; its traceback and log tail are in the message.
+    """
+    spec = make_run_spec(algo, env_name, episodes, seed, output_dir, threads, eval_interval=eval_interval,
+                         eval_episodes=eval_episodes, episodes_per_epoch=episodes_per_epoch,
+                         cost_limit=cost_limit, env_config=env_config, custom_cfgs=custom_cfgs, quiet=quiet)
+    Path(spec.output_dir).mkdir(parents=True, exist_ok=True)
+    context = mp.get_context("spawn")
+    messages = context.Queue()
+    worker = context.Process(target=_worker_main, args=(spec, messages), daemon=True,
+                             name=f"omnisafe-{spec.algo}-{spec.gym_id}")
+    worker.start()
+    records: list[Record] = []
+    try:
+        while True:
+            try:
+                kind, payload = messages.get(timeout=poll_interval_s)
+            except queue_module.Empty:
+                if worker.is_alive():
+                    continue
+                try:  # the worker may have sent its last message just before exiting
+                    kind, payload = messages.get(timeout=poll_interval_s)
+                except queue_module.Empty:
+                    raise RuntimeError(f"OmniSafe worker (pid {worker.pid}) exited with code {worker.exitcode} "
+                                       f"before finishing{_log_tail(spec)}") from None
+            if kind == "record":
+                records.append(payload)
+                if on_record is not None:
+                    on_record(payload)
+            elif kind == "error":
+                raise RuntimeError(f"OmniSafe worker (pid {worker.pid}) failed:\n{payload}{_log_tail(spec)}")
+            else:
+                break
+        worker.join(timeout=60)
+    finally:
+        if worker.is_alive():
+            worker.terminate()
+            worker.join(timeout=10)
+        messages.close()
+    return records
+
+
+def _log_tail(spec: OmniSafeRunSpec, lines: int = 30) -> str:
+    path = Path(spec.output_dir) / WORKER_LOG
+    if not spec.quiet or not path.exists():
+        return ""
+    tail = path.read_text(encoding="utf-8", errors="replace").splitlines()[-lines:]
+    return f"\n--- last lines of {path} ---\n" + "\n".join(tail)
+
+
+# ----------------------------------------------------------------------------- worker process
+class _BudgetReached(Exception):
+    """Raised from OmniSafe's per-epoch logging to end ``learn()`` once the episode budget is met."""
+
+
+def _worker_main(spec: OmniSafeRunSpec, messages: Any) -> None:
+    try:
+        if spec.quiet:
+            log = open(Path(spec.output_dir) / WORKER_LOG, "a", buffering=1, encoding="utf-8")  # noqa: SIM115
+            # fd level too, for output written below Python (SUMO, torch).
+            os.dup2(log.fileno(), 1)
+            os.dup2(log.fileno(), 2)
+            sys.stdout = sys.stderr = log
+        # A set MASTER_ADDR makes OmniSafe call dist.init_process_group (utils/distributed.py:101).
+        os.environ.pop("MASTER_ADDR", None)
+        os.environ["OMP_NUM_THREADS"] = os.environ["MKL_NUM_THREADS"] = str(spec.threads)
+        import torch
+
+        torch.set_num_threads(spec.threads)
+        from baselines import omnisafe_cmdp
+
+        omnisafe_cmdp.set_process_env_config(spec.gym_id, spec.env_config)
+        omnisafe_cmdp.register_omnisafe_envs()
+        import omnisafe
+
+        agent = omnisafe.Agent(ALGORITHMS[spec.algo], OMNISAFE_ENV_IDS[spec.gym_id],
+                               custom_cfgs=omnisafe_custom_cfgs(spec))
+        _train(agent, spec, messages)
+        messages.put(("done", None))
+        code = 0
+    except BaseException:  # noqa: BLE001  (the parent must hear about any failure)
+        messages.put(("error", traceback.format_exc()))
+        code = 1
+    # Skip the interpreter's teardown (~5 s for torch here): envs and OmniSafe's files are closed
+    # by now; only the queue's feeder thread and our streams need flushing.
+    messages.close()
+    messages.join_thread()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
+def _train(agent: Any, spec: OmniSafeRunSpec, messages: Any) -> None:
+    algo = agent.agent
+    reporter = _EpochReporter(agent, spec, messages)
+    logger = algo.logger
+    dump_tabular = logger.dump_tabular
+
+    # OmniSafe's learn() has no callback; dump_tabular() ends every epoch (policy_gradient.py:283).
+    def dump_tabular_and_report() -> None:
+        dump_tabular()
+        reporter.on_epoch()
+
+    logger.dump_tabular = dump_tabular_and_report
+    try:
+        agent.learn()
+    except _BudgetReached:
+        # What learn() does after its last epoch (policy_gradient.py:286-295).
+        logger.torch_save()
+        logger.close()
+        algo._env.close()
+    finally:
+        reporter.close()
+
+
+class _EpochReporter:
+    """Builds each epoch's record from the training env's episode outcomes and sends it."""
+
+    def __init__(self, agent: Any, spec: OmniSafeRunSpec, messages: Any):
+        self.agent, self.algo, self.spec, self.messages = agent, agent.agent, spec, messages
+        # OnPolicyAdapter._env is the wrapper chain; Wrapper.__getattr__ forwards public names to our CMDP.
+        self.train_env = self.algo._env._env
+        self.window: deque = deque(maxlen=WINDOW)
+        self.epoch = self.episodes_total = 0
+        self.next_eval_at = 0
+        self.latest_eval: dict[str, float] = {"eval/collision_rate": math.nan, "eval/success_rate": math.nan,
+                                              "eval/episode_return_mean": math.nan, "eval/num_episodes": 0,
+                                              "eval/at_episodes": -1}
+        self.eval_env: Any = None
+        self.started = time.time()
+
+    def on_epoch(self) -> None:
+        self.epoch += 1
+        finished = self.train_env.pop_finished_episodes()
+        self.window.extend(finished)
+        self.episodes_total += len(finished)
+        reached = self.episodes_total >= self.spec.episodes
+        last = reached or self.epoch >= self.spec.epochs
+        if self.episodes_total >= self.next_eval_at or (last and self.latest_eval["eval/at_episodes"] != self.episodes_total):
+            self.latest_eval = {**self.evaluate(), "eval/at_episodes": self.episodes_total}
+            self.next_eval_at = (self.episodes_total // self.spec.eval_interval + 1) * self.spec.eval_interval
+        window = list(self.window)
+        record: Record = {
+            "epoch": self.epoch,
+            "episodes_total": self.episodes_total,
+            "env_steps_total": int(self.train_env.total_env_steps),
+            "episodes_this_epoch": len(finished),
+            **_rates(window, "")
+        }
+        for key in ("EpRet", "EpCost", "EpLen"):
+            record[f"omnisafe/{key}"] = float(self.algo.logger.get_stats(f"Metrics/{key}")[0])
+        record.update(self.latest_eval)
+        record.update({"time_total_s": time.time() - self.started, "worker_pid": os.getpid(),
+                       "omnisafe/log_dir": self.algo.logger.log_dir, "done": last})
+        self.messages.put(("record", record))
+        if reached:
+            raise _BudgetReached
+
+    def evaluate(self) -> dict[str, float]:
+        """Run the deterministic policy (the Gaussian's mean) for ``eval_episodes`` episodes."""
+        import torch
+
+        from baselines.omnisafe_cmdp import ConstrainedEnv
+
+        if self.eval_env is None:
+            entry = resolve_env_entry(self.spec.gym_id)
+            self.eval_env = ConstrainedEnv(entry.gym_id, {**self.spec.env_config, **dict(entry.evaluation_env_config)})
+            self.eval_env.seed(self.spec.seed + EVAL_SEED_OFFSET)
+        normalize = self._frozen_obs_normalizer()
+        actor = self.algo._actor_critic.actor
+        outcomes = []
+        for _ in range(self.spec.eval_episodes):
+            obs, _ = self.eval_env.reset()
+            done = False
+            while not done:
+                with torch.no_grad():
+                    action = actor.predict(normalize(obs), deterministic=True)
+                obs, _, _, terminated, truncated, _ = self.eval_env.step(action.cpu().numpy())
+                done = terminated or truncated
+            outcomes.extend(self.eval_env.pop_finished_episodes())
+        return {**_rates(outcomes, "eval/"), "eval/num_episodes": len(outcomes)}
+
+    def _frozen_obs_normalizer(self) -> Callable[[Any], Any]:
+        """OmniSafe's observation normalisation with today's statistics, not updated by evaluation.
+
+        OmniSafe's Normalizer.normalize() always updates its statistics (common/normalizer.py:88-107).
+        """
+        import torch
+
+        state = ({k: v.clone() for k, v in self.algo._env.save()["obs_normalizer"].state_dict().items()}
+                 if self.agent.cfgs.algo_cfgs.obs_normalize else None)
+        if state is None or int(state["_count"]) <= 1:  # as Normalizer.normalize: too few samples yet
+            return lambda obs: torch.as_tensor(obs, dtype=torch.float32)
+        mean, std, clip = state["_mean"], state["_std"], state["_clip"]
+        return lambda obs: torch.clamp((torch.as_tensor(obs, dtype=torch.float32) - mean) / std, -clip, clip)
+
+    def close(self) -> None:
+        if self.eval_env is not None:
+            self.eval_env.close()
+
+
+def _rates(outcomes: list[Any], prefix: str) -> dict[str, float]:
+    """Collision rate, success rate, mean w_T return and (training only) mean length of episode outcomes."""
+    def mean(values: list[float]) -> float:
+        return sum(values) / len(values) if values else math.nan
+
+    rates = {f"{prefix}collision_rate": mean([o.is_collision for o in outcomes]),
+             f"{prefix}success_rate": mean([o.is_success for o in outcomes]),
+             f"{prefix}episode_return_mean": mean([o.return_w_t for o in outcomes])}
+    if not prefix:
+        rates["episode_len_mean"] = mean([o.length for o in outcomes])
+    return rates
