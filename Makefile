@@ -25,9 +25,13 @@ test: install
 test-fast: install
 	$(BIN)/python -m pytest -m "not integration"
 
+DEMO_ALGOS := prefvec_d,prefvec_s,fastrl,prefvec_d_per,dqn,ppo,sac,cpo,p3o
+
+# Every algorithm on GridWorld, one seed, a short budget, then the table and plots.
 demo: install
-	$(BIN)/prefvec train --env gridworld --algo dqn --episodes 800 --num-env-runners 2 \
-		--eval-interval 200 --eval-episodes 20 --storage $(DEMO_STORAGE)
+	$(BIN)/prefvec compare --env gridworld --algos $(DEMO_ALGOS) --seeds 1 --episodes 600 \
+		--eval-interval 200 --eval-episodes 20 --storage $(DEMO_STORAGE)/demo
+	$(BIN)/prefvec report $$(ls -d $(DEMO_STORAGE)/demo/compare_gridworld_* | tail -n 1)
 
 clean:
 	rm -rf $(VENV) *.egg-info .pytest_cache

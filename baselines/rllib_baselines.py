@@ -21,6 +21,7 @@ PAPER_GAMMA = 0.99
 PAPER_BATCH_SIZE = 128
 PAPER_REPLAY_CAPACITY = 500_000
 ROLLOUT_FRAGMENT_LENGTH = 8
+MIN_STEPS_PER_ITERATION = 250
 
 
 PAPER_UPDATES_PER_EPISODE = 10
@@ -29,6 +30,11 @@ PPO_TRAIN_BATCH_SIZE = 10 * PAPER_BATCH_SIZE
 PPO_NUM_EPOCHS = 10
 # SAC-Discrete's target entropy as a fraction of the uniform policy's log|A| (CleanRL's choice).
 SAC_TARGET_ENTROPY_SCALE = 0.89
+
+
+def paper_replay_buffer() -> dict:
+    """RLlib's prioritized episode replay with the paper's capacity (RLlib's default α, β)."""
+    return {"type": "PrioritizedEpisodeReplayBuffer", "capacity": PAPER_REPLAY_CAPACITY, "alpha": 0.6, "beta": 0.4}
 
 
 def training_intensity_for(updates_per_env_step: float, num_env_runners: int,
@@ -64,16 +70,11 @@ def dqn_config(settings) -> DQNConfig:
             double_q=True,
             dueling=False,
             n_step=1,
-            replay_buffer_config={
-                "type": "PrioritizedEpisodeReplayBuffer",
-                "capacity": PAPER_REPLAY_CAPACITY,
-                "alpha": 0.6,
-                "beta": 0.4,
-            },
+            replay_buffer_config=paper_replay_buffer(),
         )
         .env_runners(rollout_fragment_length=ROLLOUT_FRAGMENT_LENGTH)
         # Short iterations so an episode budget is met closely (RLlib's default is 1000 steps).
-        .reporting(min_sample_timesteps_per_iteration=250)
+        .reporting(min_sample_timesteps_per_iteration=MIN_STEPS_PER_ITERATION)
         .rl_module(model_config=PAPER_MODEL)
     )
 
@@ -121,14 +122,9 @@ def sac_config(settings) -> SACConfig:
                 paper_updates_per_env_step(settings.env.max_episode_steps), settings.num_env_runners),
             num_steps_sampled_before_learning_starts=10 * PAPER_BATCH_SIZE,
             n_step=1,
-            replay_buffer_config={
-                "type": "PrioritizedEpisodeReplayBuffer",
-                "capacity": PAPER_REPLAY_CAPACITY,
-                "alpha": 0.6,
-                "beta": 0.4,
-            },
+            replay_buffer_config=paper_replay_buffer(),
         )
         .env_runners(rollout_fragment_length=ROLLOUT_FRAGMENT_LENGTH)
-        .reporting(min_sample_timesteps_per_iteration=250)
+        .reporting(min_sample_timesteps_per_iteration=MIN_STEPS_PER_ITERATION)
         .rl_module(model_config=PAPER_MODEL)
     )
