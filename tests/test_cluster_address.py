@@ -1,4 +1,4 @@
-"""`prefvec train --address` runs on an existing Ray cluster: a real head node started (and stopped) here."""
+"""`prefvec train|compare --address` run on an existing Ray cluster: a real head node started (and stopped) here."""
 
 import os
 import shutil
@@ -48,7 +48,7 @@ def head_node():
     shutil.rmtree(temp_dir, ignore_errors=True)
 
 
-def test_train_runs_on_an_existing_cluster_and_leaves_it_running(head_node, tmp_path):
+def test_train_and_compare_run_on_an_existing_cluster_and_leave_it_running(head_node, tmp_path):
     prefvec = Path(sys.executable).parent / "prefvec"
     completed = subprocess.run(
         [str(prefvec), "train", "--env", "gridworld", "--algo", "dqn", "--episodes", "40", "--address", head_node,
@@ -58,3 +58,12 @@ def test_train_runs_on_an_existing_cluster_and_leaves_it_running(head_node, tmp_
     assert completed.returncode == 0, completed.stdout[-2000:] + completed.stderr[-2000:]
     assert list((tmp_path / "results").glob("*/*/progress.csv"))
     assert socket.create_connection(("127.0.0.1", int(head_node.split(":")[1])), timeout=2)  # still up
+    # The same cluster runs a comparison, with 2 env runners per trial on its 2 CPUs.
+    completed = subprocess.run(
+        [str(prefvec), "compare", "--env", "gridworld", "--algos", "dqn,ppo", "--seeds", "1", "--episodes", "40",
+         "--num-env-runners", "2", "--address", head_node, "--storage", str(tmp_path / "compare"),
+         "--eval-episodes", "5"],
+        capture_output=True, text=True, timeout=400,
+    )
+    assert completed.returncode == 0, completed.stdout[-2000:] + completed.stderr[-2000:]
+    assert {p.parent.name for p in (tmp_path / "compare").glob("*/*/progress.csv")} == {"dqn_seed0", "ppo_seed0"}
