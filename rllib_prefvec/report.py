@@ -147,10 +147,10 @@ def plot_curricula(trials: list[Trial], env: str, path: Path) -> bool:
     for axis, trial in zip(axes[:, 0], curriculum_trials):
         episodes = trial.progress["episodes_total"].to_numpy()
         weights = [c for c in trial.progress.columns if c.startswith("curriculum/w/")]
-        for column in weights:
-            values = trial.progress[column].to_numpy(dtype=float)
-            if np.ptp(values) > 0:  # only the components the curriculum moves
-                axis.step(episodes, values, where="post", label=column.removeprefix("curriculum/w/"))
+        moving = [c for c in weights if np.ptp(trial.progress[c].to_numpy(dtype=float)) > 0]
+        for column in moving or weights:  # the components the curriculum moves, else all (one task)
+            axis.step(episodes, trial.progress[column].to_numpy(dtype=float), where="post",
+                      label=column.removeprefix("curriculum/w/"))
         tasks = trial.progress["curriculum/task"].to_numpy()
         for switch in episodes[1:][np.diff(tasks) != 0]:
             axis.axvline(switch, color="grey", linestyle=":", linewidth=1)
