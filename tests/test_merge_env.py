@@ -1,5 +1,6 @@
 """The SUMO Merge env against the contract of DESIGN.md §3 and the rules of §5, with the real SUMO."""
 
+import os
 import signal
 
 import gymnasium as gym
@@ -194,3 +195,36 @@ def test_an_env_dropped_without_close_frees_libsumo_for_the_next(cache_dir):
         assert environment.observation_space.contains(observation)
     finally:
         environment.close()
+
+
+def test_a_traci_sumo_dies_with_an_env_process_that_crashed(cache_dir):
+    import subprocess
+    import sys
+    import time
+
+    # The env process dies after starting SUMO and before connecting: SUMO would wait for its client forever.
+    probe = (
+        "import os, traci; from rllib_prefvec.envs.merge import MergeEnv\n"
+        "def crash(port, proc, **kwargs):\n"
+        "    print(proc.pid, flush=True); os._exit(1)\n"
+        "traci.connect = crash\n"
+        f"MergeEnv(backend='traci', network_cache_dir={str(cache_dir)!r}).reset(seed=0)\n"
+    )
+    completed = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    sumo_pid = int(completed.stdout.split()[-1])
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and _alive(sumo_pid):
+        time.sleep(0.1)
+    alive = _alive(sumo_pid)
+    if alive:
+        os.kill(sumo_pid, signal.SIGKILL)
+    assert not alive, f"SUMO {sumo_pid} outlived its env process"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    with open(f"/proc/{pid}/stat") as handle:  # a zombie is dead, only not yet reaped
+        return handle.read().split()[2] != "Z"

@@ -8,9 +8,12 @@ SUMO's own, with physical contact (no minimum gap). The agent changes the ego's 
 
 from __future__ import annotations
 
-import itertools
+import ctypes
 import math
 import os
+import signal
+import subprocess
+import sys
 import weakref
 from typing import Any, Sequence
 
@@ -52,7 +55,7 @@ _ABSENT_FRONT, _ABSENT_BEHIND, _ABSENT_SIDE = (1.0, 0.0, 0.0), (-1.0, 0.0, 0.0),
 
 # libsumo holds one simulation per process: the open libsumo Merge env of this process, if any.
 _libsumo_owner: weakref.ref | None = None
-_traci_labels = itertools.count()
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 class SumoSimulationError(RuntimeError):
@@ -129,7 +132,6 @@ class MergeEnv(PreferenceMixin, gym.Env):
         self.observation_space = gym.spaces.Box(_LOW, _HIGH, dtype=np.float32)
         self.action_space = gym.spaces.Discrete(len(SPEED_CHANGES_MS))
         self._sumo: Any = None  # the libsumo module or a traci connection, once started
-        self._traci_label: str | None = None
         self._ego: dict[str, float] | None = None
         self._steps = 0
         if backend == "libsumo":
@@ -215,16 +217,22 @@ class MergeEnv(PreferenceMixin, gym.Env):
             libsumo.start([self._binary, *arguments])
             self._sumo = libsumo
         else:
-            import traci
-
-            self._traci_label = f"prefvec-merge-{os.getpid()}-{next(_traci_labels)}"
-            traci.start([self._binary, *arguments], label=self._traci_label, doSwitch=False)
-            self._sumo = traci.getConnection(self._traci_label)
+            self._sumo = self._start_traci(arguments)
         lane = self._sumo.lane
         self._edge_lengths = {edge: lane.getLength(f"{edge}_0") for edge in (MAIN_IN, RAMP, MAIN_OUT)}
         # Driving distance from the ramp's start to the route's end, through the junction's internal lane.
         self._route_length = self._sumo.simulation.getDistanceRoad(
             RAMP, 0.0, MAIN_OUT, self._edge_lengths[MAIN_OUT], isDriving=True)
+
+    def _start_traci(self, arguments: list[str]) -> Any:
+        """A SUMO process of our own and a traci connection to it (not traci's global one)."""
+        import traci
+        from sumolib.miscutils import getFreeSocketPort
+
+        port = getFreeSocketPort()
+        process = subprocess.Popen([self._binary, *arguments, "--remote-port", str(port)],
+                                   stdout=subprocess.DEVNULL, preexec_fn=_die_with_parent)
+        return traci.connect(port, numRetries=100, proc=process, waitBetweenRetries=0.1)
 
     def _add_traffic(self) -> None:
         """Highway vehicles drawn from the env's seed: some already on the road, then Poisson arrivals."""
@@ -330,6 +338,16 @@ class MergeEnv(PreferenceMixin, gym.Env):
             f"SUMO ({self.backend}) failed during {phase}(): {type(error).__name__}: {error}. The simulation "
             "is closed; the next reset() starts a new one"
         )
+
+
+def _die_with_parent() -> None:
+    """Runs in the SUMO child before exec: SUMO dies with the thread that started it.
+
+    Otherwise a traci SUMO outlives an env process that crashed or was killed without close(),
+    blocked on its socket for good.
+    """
+    if sys.platform.startswith("linux"):
+        ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
 
 
 def _clip(value: float) -> float:
