@@ -1,0 +1,51 @@
+"""Every tuned example runs a known (env, algorithm) at the paper's budget and documents itself."""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+from rllib_prefvec.registry import ALGORITHMS, ENVS
+
+TUNED_EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
+PAPER_BUDGET_EPISODES = {"gridworld": 20_000, "intersection": 90_000, "merge": 300_000}
+EXPECTED = {f"{env}_{algo}" for env in ("intersection", "merge") for algo in ("prefvec_d", "prefvec_s", "dqn")} | {
+    f"gridworld_{algo}" for algo in ("prefvec_d", "prefvec_s", "fastrl", "dqn")}
+
+
+def tuned_example_call(path: Path) -> dict:
+    tree = ast.parse(path.read_text())
+    (call,) = [node for node in ast.walk(tree)
+               if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "tuned_example_main"]
+    return {keyword.arg: keyword.value for keyword in call.keywords} | {"docstring": ast.get_docstring(tree)}
+
+
+def test_the_expected_examples_exist():
+    assert EXPECTED <= {path.stem for path in TUNED_EXAMPLES.glob("*.py")}
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_example_names_its_env_and_algorithm_at_the_paper_budget(name):
+    call = tuned_example_call(TUNED_EXAMPLES / f"{name}.py")
+    env, algo = ast.literal_eval(call["env"]), ast.literal_eval(call["algo"])
+    assert f"{env}_{algo}" == name and env in ENVS and algo in ALGORITHMS
+    assert ast.literal_eval(call["default_episodes"]) == PAPER_BUDGET_EPISODES[env]
+    assert "How to run" in call["docstring"] and "Results to expect" in call["docstring"]
+    assert "RESULTS_" not in call["docstring"]
+
+
+@pytest.mark.integration
+def test_the_tune_run_sweep_example_runs_one_trial_per_rho(tmp_path):
+    import subprocess
+    import sys
+
+    completed = subprocess.run(
+        [sys.executable, str(TUNED_EXAMPLES / "gridworld_prefvec_d_rho_sweep.py"), "--episodes", "200",
+         "--rhos", "0.1,0.5", "--seeds", "1", "--iterations", "2", "--storage", str(tmp_path)],
+        capture_output=True, text=True, timeout=600,
+    )
+    assert completed.returncode == 0, completed.stderr[-3000:]
+    rows = [line for line in completed.stdout.splitlines() if line.startswith("| 0.")]
+    assert [row.split("|")[1].strip() for row in rows] == ["0.1", "0.5"]
+    trials = [path for path in (tmp_path / "gridworld_rho_sweep").iterdir() if (path / "progress.csv").exists()]
+    assert len(trials) == 2

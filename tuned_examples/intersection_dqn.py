@@ -1,0 +1,23 @@
+"""RLlib DQN on highway-env's Intersection (left turn) with the paper's settings: the imbalanced-reward baseline.
+
+RLlib DQN learns from the scalar reward phi · w_T with w_T = [-1000, 1, 1]; the paper (Fig. 2b) reports
+that it rarely completes the task. Network MLP 64-32, Adam lr 1e-3, gamma 0.99, batch 128, the
+paper's 10 updates per episode (as 10/13 per env step: exact for full-length episodes),
+prioritized replay of 500,000 (baselines/rllib_baselines.py: dqn_config).
+
+How to run (the paper's budget is 90,000 episodes, 3 seeds):
+    .venv/bin/python tuned_examples/intersection_dqn.py [--episodes 90000] [--seed 0] [--num-env-runners 2]
+
+Results to expect: not measured at a useful budget. The paper's 90,000 episodes would take about
+5-6 h of sampling with 2 env runners plus ~1.7 h of learning on this 2-core machine
+(docs/performance.md: highway-env runs at 31 steps/s per core). Only 8-episode smoke runs with 2
+env runners were made (tests/test_driving_training_integration.py): they train and evaluate.
+"""
+
+import sys
+
+from rllib_prefvec.harness import tuned_example_main
+
+if __name__ == "__main__":
+    sys.exit(tuned_example_main(env="intersection", algo="dqn", default_episodes=90_000,
+                                description=__doc__.splitlines()[0]))

@@ -1,0 +1,30 @@
+"""PrefVeC_S (the paper's static curriculum, weighted PER) on highway-env's Intersection (left turn).
+
+The config this runs (rllib_prefvec/variants.py), with the paper's defaults (§VII-A):
+
+    PrefVeCConfig()
+        .environment("prefvec/Intersection-v0")
+        .curriculum(mode="static",
+                    preferences=[[w1, 1, 1] for w1 in (0, -2, -50, -100, -500, -1000)], budget_episodes=90_000)
+        .training(psi_output_activation="linear")
+        # lr 1e-3, gamma 0.99, batch 128, 10 updates per episode, wPER (alpha 0.9, beta 0.6) of 500,000,
+        # target sync every 10 updates, epsilon 0.5 -> 0.01 over the first 40% of each task,
+        # psi: MLP 64-32 per task
+        # linear psi: the speed feature can fire at every step, so its discounted sum exceeds 1
+
+How to run (the paper's budget is 90,000 episodes, 3 seeds):
+    .venv/bin/python tuned_examples/intersection_prefvec_s.py [--episodes 90000] [--seed 0] [--num-env-runners 2]
+
+Results to expect: not measured at a useful budget. The paper's 90,000 episodes would take about
+5-6 h of sampling with 2 env runners plus ~1.7 h of learning on this 2-core machine
+(docs/performance.md: highway-env runs at 31 steps/s per core). Only 8-episode smoke runs with 2
+env runners were made (tests/test_driving_training_integration.py): they train and evaluate.
+"""
+
+import sys
+
+from rllib_prefvec.harness import tuned_example_main
+
+if __name__ == "__main__":
+    sys.exit(tuned_example_main(env="intersection", algo="prefvec_s", default_episodes=90_000,
+                                description=__doc__.splitlines()[0]))

@@ -1,0 +1,31 @@
+"""PrefVeC_S (the paper's static curriculum, weighted PER) on the SUMO on-ramp Merge.
+
+The config this runs (rllib_prefvec/variants.py), with the paper's defaults (§VII-A):
+
+    PrefVeCConfig()
+        .environment("prefvec/Merge-v0")
+        .curriculum(mode="static",
+                    preferences=[[w1, 1] for w1 in (0, -2, -50, -1000, -5000, -1e6)], budget_episodes=300_000)
+        .training(psi_output_activation="sigmoid")
+        # lr 1e-3, gamma 0.99, batch 128, 10 updates per episode, wPER (alpha 0.9, beta 0.6) of 500,000,
+        # target sync every 10 updates, epsilon 0.5 -> 0.01 over the first 40% of each task,
+        # psi: MLP 64-32 per task
+        # sigmoid psi (the paper's): collision fires once and the distance feature sums to ~0.33
+
+How to run (the paper's budget is 300,000 episodes, 3 seeds):
+    .venv/bin/python tuned_examples/merge_prefvec_s.py [--episodes 300000] [--seed 0] [--num-env-runners 2]
+
+Results to expect: not measured at the paper's budget (300,000 episodes: ~7 h of sampling
+with 2 env runners plus ~6 h of learning here, docs/performance.md). Measured 2026-12-13 on the
+2-core machine, 600 episodes, seed 0, 0 env runners (`prefvec compare`, 3.1 min): final
+evaluation (20 episodes) success 0.00, collisions 0.05; best round success 0.50. Far too short
+to judge against the paper.
+"""
+
+import sys
+
+from rllib_prefvec.harness import tuned_example_main
+
+if __name__ == "__main__":
+    sys.exit(tuned_example_main(env="merge", algo="prefvec_s", default_episodes=300_000,
+                                description=__doc__.splitlines()[0]))
