@@ -148,6 +148,10 @@ def _compare(args: argparse.Namespace) -> int:
 
 def _train_through_compare(args: argparse.Namespace) -> int:
     """OmniSafe algorithms are not RLlib trainables: one seed of them runs as a one-trial comparison."""
+    if args.num_env_runners:
+        print(f"prefvec train: error: {args.algo} is OmniSafe's and samples in its own worker process; "
+              "leave out --num-env-runners", file=sys.stderr)
+        return EXIT_BAD_INPUT
     from rllib_prefvec.compare import run_comparison
 
     print(f"prefvec train: {args.algo} (OmniSafe, in its own process) on {args.env}, {args.episodes} episodes, "

@@ -65,3 +65,8 @@ def test_env_runners_share_what_the_trial_process_leaves(cluster_cpus, runners, 
     assert per_runner == pytest.approx(expected)
     if cluster_cpus > 1:
         assert 1.0 + runners * per_runner <= max(cluster_cpus, 1.0 + runners * 0.01)
+
+
+def test_env_runners_for_an_omnisafe_algorithm_are_refused(capsys):
+    code = main(["train", "--env", "gridworld", "--algo", "cpo", "--episodes", "10", "--num-env-runners", "2"])
+    assert code == EXIT_BAD_INPUT and "leave out --num-env-runners" in capsys.readouterr().err
