@@ -87,7 +87,9 @@ class PrefVeCConfig(DQNConfig):
             "alpha": 0.9,
             "beta": 0.6,
         }
-        self.num_steps_sampled_before_learning_starts = 1280  # transitions in the current task's buffer
+        # Counted once over all sampled env steps, as in RLlib's DQN; after a switch the new task's
+        # buffer only has to hold one train batch.
+        self.num_steps_sampled_before_learning_starts = 1280
         self.rollout_fragment_length = 16
         self.min_sample_timesteps_per_iteration = 250
         self.updates_per_episode = 10
@@ -410,8 +412,11 @@ class PrefVeC(DQN):
         new_steps = env_steps - counters["env_steps_seen"]
         counters["episodes_seen"], counters["env_steps_seen"] = episodes_total, env_steps
 
-        # Learning (re)starts once the task's own buffer holds enough transitions (it is new at each switch).
-        if self.local_replay_buffer.get_num_timesteps() >= config.num_steps_sampled_before_learning_starts:
+        # A per-task warm-up would never fill when a task's episodes are short (an untrained agent's
+        # 1-step collisions), so it is counted over the whole run; the fresh buffer of a new task
+        # only has to hold one train batch.
+        warmed_up = env_steps >= config.num_steps_sampled_before_learning_starts
+        if warmed_up and self.local_replay_buffer.get_num_timesteps() >= config.train_batch_size:
             if config.updates_per_env_step is None:
                 counters["update_credit"] += config.updates_per_episode * new_episodes
             else:

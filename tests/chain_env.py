@@ -5,6 +5,9 @@ is a collision (phi = [1, 0]), right from state 3 reaches the goal (phi = [0, 1]
 episode. Starts are uniform so that every state is visited. Its successor features are known in
 closed form (the tests solve psi = (I - gamma P_pi)^-1 Phi themselves).
 
+OneStepEnv: a bandit whose every episode is one step long (action 0 collides, action 1 reaches the
+goal), like an untrained GridWorld agent that walks off the path at once.
+
 CounterEnv: the observation is the step index t; the step out of state t emits phi = [t, 0] so a
 transition's phi can be told apart from its neighbours' (the alignment test).
 """
@@ -16,6 +19,7 @@ NUM_STATES = 4
 LEFT, RIGHT = 0, 1
 CHAIN_ID = "prefvec-test/Chain-v0"
 COUNTER_ID = "prefvec-test/Counter-v0"
+ONE_STEP_ID = "prefvec-test/OneStep-v0"
 
 
 class ChainEnv(gym.Env):
@@ -52,6 +56,24 @@ class ChainEnv(gym.Env):
         return self._obs(), float(phi @ self.preference), bool(collision or success), False, info
 
 
+class OneStepEnv(gym.Env):
+    feature_names = ("collision", "goal")
+    target_preference = np.array([-1000.0, 1.0])
+    feature_max_discounted_sum = (1.0, 1.0)
+    observation_space = gym.spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32)
+    action_space = gym.spaces.Discrete(2)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.ones(1, np.float32), {"phi": np.zeros(2, np.float32), "is_collision": False, "is_success": False}
+
+    def step(self, action):
+        collision = action == LEFT
+        phi = np.array([1.0, 0.0] if collision else [0.0, 1.0], np.float32)
+        info = {"phi": phi, "is_collision": bool(collision), "is_success": not collision}
+        return np.ones(1, np.float32), float(phi @ self.target_preference), True, False, info
+
+
 class CounterEnv(gym.Env):
     feature_names = ("step", "unused")
     target_preference = np.array([1.0, -1.0])
@@ -70,7 +92,7 @@ class CounterEnv(gym.Env):
         return np.array([float(self.t)], np.float32), float(phi[0]), False, self.t >= 7, {"phi": phi}
 
 
-for env_id, entry_point, steps in [(CHAIN_ID, ChainEnv, 20), (COUNTER_ID, CounterEnv, None)]:
+for env_id, entry_point, steps in [(CHAIN_ID, ChainEnv, 20), (COUNTER_ID, CounterEnv, None), (ONE_STEP_ID, OneStepEnv, None)]:
     if env_id not in gym.registry:
         gym.register(id=env_id, entry_point=entry_point, max_episode_steps=steps)
 

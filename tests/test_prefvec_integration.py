@@ -13,7 +13,7 @@ from ray.rllib.core import DEFAULT_MODULE_ID
 
 from rllib_prefvec import PrefVeC, PrefVeCConfig
 from rllib_prefvec.cli import EXIT_OK, main
-from tests.chain_env import CHAIN_ID, LEFT, RIGHT, chain_successor_features
+from tests.chain_env import CHAIN_ID, LEFT, ONE_STEP_ID, RIGHT, chain_successor_features
 
 pytestmark = pytest.mark.integration
 
@@ -82,21 +82,27 @@ def test_a_task_switch_restarts_epsilon_clears_the_buffer_and_freezes_the_head(t
         assert algo.local_replay_buffer.get_num_timesteps() == 0 < before
         assert float(module.epsilon) == pytest.approx(0.5) and epsilon_before < 0.5
         assert int(module.active_task) == 1
-        frozen = [p[0].detach().clone() for p in [*module.psi_net.weights, *module.psi_net.biases]]
-        for _ in range(40):
+        frozen = [p[0].detach().clone() for p in module.psi_net.parameters()]
+        copied = [p[1].detach().clone() for p in module.psi_net.parameters()]
+        assert all(torch.equal(a, b) for a, b in zip(frozen, copied))
+        steps = 0
+        while steps < 40 and algo.curriculum_state()["task"] == 1:
             algo.training_step()
-        assert algo.curriculum_state()["task"] == 1
-        assert all(torch.equal(a, p[0]) for a, p in zip(frozen, [*module.psi_net.weights, *module.psi_net.biases]))
+            steps += 1
+        assert steps >= 5
+        # The finished head did not move while the active one trained.
+        assert all(torch.equal(a, p[0]) for a, p in zip(frozen, module.psi_net.parameters()))
+        assert not all(torch.equal(a, p[1]) for a, p in zip(copied, module.psi_net.parameters()))
         # The env runner acts with the learner's curriculum state after the weight sync.
         runner_module = algo.env_runner.module
-        assert int(runner_module.active_task) == 1
+        assert int(runner_module.active_task) == int(module.active_task)
         assert torch.equal(runner_module.preferences, module.preferences)
     finally:
         algo.stop()
 
 
 def test_checkpoint_mid_curriculum_restores_task_preferences_epsilon_and_frozen_heads(two_cpu_ray, tmp_path):
-    algo = static_gridworld_config().build_algo()
+    algo = static_gridworld_config(budget=900).build_algo()  # tasks long enough for one more iteration
     try:
         while algo.curriculum_state()["task"] == 0:
             algo.train()
@@ -120,6 +126,36 @@ def test_checkpoint_mid_curriculum_restores_task_preferences_epsilon_and_frozen_
         assert all(torch.equal(a[0], p[0]) for a, p in zip(saved_heads, module.psi_net.parameters()))
     finally:
         restored.stop()
+
+
+def test_the_learning_warm_up_counts_all_tasks_so_short_tasks_still_train(two_cpu_ray):
+    # 3 tasks of 100 one-step episodes: no task's own buffer ever reaches the 150-step warm-up, but
+    # the run does, during task 1; from then on every task trains once its buffer holds one batch.
+    config = (
+        PrefVeCConfig()
+        .environment(ONE_STEP_ID)
+        .curriculum(mode="static", preferences=[[0.0, 1.0], [-10.0, 1.0], [-1000.0, 1.0]], budget_episodes=300)
+        .training(num_steps_sampled_before_learning_starts=150, train_batch_size=32, updates_per_episode=1)
+        .debugging(seed=0)
+    )
+    algo = config.build_algo()
+    try:
+        module = learner_module(algo)
+        initial = [p.detach().clone() for p in module.psi_net.parameters()]
+        largest_task_buffer = 0
+        while algo.metrics.peek(("env_runners", "num_env_steps_sampled_lifetime"), default=0) < 300:
+            algo.training_step()
+            largest_task_buffer = max(largest_task_buffer, algo.local_replay_buffer.get_num_timesteps())
+            if algo.metrics.peek(("env_runners", "num_env_steps_sampled_lifetime"), default=0) < 150:
+                assert all(torch.equal(a[0], p[0]) for a, p in zip(initial, module.psi_net.parameters()))
+        assert algo.curriculum_state()["task"] == 2 and largest_task_buffer < 150
+        heads = [[p[k] for p in module.psi_net.parameters()] for k in range(3)]
+    finally:
+        algo.stop()
+    # Head 0 never trained (its task ended before the warm-up); heads 1 and 2 moved off their copies.
+    assert all(torch.equal(a, b) for a, b in zip(heads[0], [p[0] for p in initial]))
+    assert not all(torch.equal(a, b) for a, b in zip(heads[1], heads[0]))
+    assert not all(torch.equal(a, b) for a, b in zip(heads[2], heads[1]))
 
 
 def test_tune_tuner_and_tune_run_both_train_prefvec(two_cpu_ray, tmp_path):
