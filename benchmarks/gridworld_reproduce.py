@@ -62,7 +62,7 @@ def markdown(rows: dict[str, list[dict]], args: argparse.Namespace) -> str:
     for algo, runs in rows.items():
         reached = [r["to_threshold"] for r in runs]
         never = sum(1 for r in reached if r != r)
-        to_threshold = mean_std(reached) if never < len(runs) else "never"
+        to_threshold = mean_std(reached, decimals=0) if never < len(runs) else "never"
         if 0 < never < len(runs):
             to_threshold += f" ({never} of {len(runs)} never)"
         lines.append(

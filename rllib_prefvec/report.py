@@ -58,7 +58,7 @@ def summary_table(trials: list[Trial]) -> pd.DataFrame:
         best_collision = [t.rounds["collision_rate"].min() if len(t.rounds) else np.nan for t in group]
         reached = [episodes_to_threshold(t.rounds) for t in group]
         never = sum(1 for value in reached if value != value)
-        to_threshold = "never" if never == len(group) else mean_std(reached)
+        to_threshold = "never" if never == len(group) else mean_std(reached, decimals=0)  # episode counts
         if 0 < never < len(group):
             to_threshold += f" ({never} of {len(group)} never)"
         wall = [float(t.progress["time_total_s"].iloc[-1]) for t in group if "time_total_s" in t.progress]

@@ -41,9 +41,9 @@ def episodes_to_threshold(
     return float(reached["at_episodes"].iloc[0]) if len(reached) else float("nan")
 
 
-def mean_std(values) -> str:
-    """``mean ± std`` over seeds (population std), or ``n/a``."""
+def mean_std(values, decimals: int = 3) -> str:
+    """``mean ± std`` over seeds (population std) with ``decimals`` digits, or ``n/a``."""
     array = np.asarray([v for v in values if v == v], dtype=float)
     if array.size == 0:
         return "n/a"
-    return f"{array.mean():.3f} ± {array.std():.3f}"
+    return f"{array.mean():.{decimals}f} ± {array.std():.{decimals}f}"

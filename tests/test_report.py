@@ -43,7 +43,7 @@ def test_the_table_holds_the_hand_computed_numbers(experiment):
     assert table.loc["prefvec_d", "final eval success"] == "0.950 ± 0.050"  # finals 0.9 and 1.0
     assert table.loc["prefvec_d", "best eval success"] == "0.975 ± 0.025"  # bests 0.95 and 1.0
     # seed 0 first meets both thresholds at 200 episodes, seed 1 at 300
-    assert table.loc["prefvec_d", "episodes to success ≥ 90% & collisions ≤ 2%"] == "250.000 ± 50.000"
+    assert table.loc["prefvec_d", "episodes to success ≥ 90% & collisions ≤ 2%"] == "250 ± 50"
     assert table.loc["prefvec_d", "wall time per run"] == "3.0 min"
 
 

@@ -26,3 +26,4 @@ def test_mean_std_ignores_nan_and_says_na_when_empty():
     assert mean_std([1.0, 0.0]) == "0.500 ± 0.500"
     assert mean_std([float("nan"), 2.0]) == "2.000 ± 0.000"
     assert mean_std([]) == "n/a"
+    assert mean_std([2200.0, 1500.0], decimals=0) == "1850 ± 350"
