@@ -12,8 +12,9 @@ The config this runs (rllib_prefvec/variants.py), with the paper's defaults (§V
 How to run (the paper's budget is 20,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/gridworld_fastrl.py [--episodes 20000] [--seed 0] [--num-env-runners 2]
 
-Results to expect: not measured at a useful budget yet on this machine (docs/results-gridworld.md
-lists what has been).
+Results to expect (measured 2026-12-13, 2-core machine, 3,000 episodes, 3 seeds, 2.4 min a run;
+docs/results-gridworld.md): final evaluation success 0.10 ± 0.07 and collisions 0.00 — it stands
+still. Not measured at the paper's budget yet.
 """
 
 import sys

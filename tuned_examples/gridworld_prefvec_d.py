@@ -12,10 +12,10 @@ The config this runs (rllib_prefvec/variants.py), with the paper's defaults (§V
 How to run (the paper's budget is 20,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/gridworld_prefvec_d.py [--episodes 20000] [--seed 0] [--num-env-runners 2]
 
-Results to expect (measured 2026-12-13, 2-core machine, 10,000 episodes, 3 seeds, ~16 min a run;
-docs/results-gridworld.md): final evaluation success 0.06 ± 0.05, collisions 0.00 — short of the
-paper. With `.training(truncation_is_terminal=True)` (3 seeds): success 0.42 ± 0.41, one seed at
-1.00 from 6,007 episodes on; see the document for why.
+Results to expect (measured 2026-12-13, 2-core machine, 10,000 episodes, 3 seeds, 9.5 min a run
+alone; docs/results-gridworld.md): final evaluation success 0.06 ± 0.05, collisions 0.00 — the
+agent stands still, short of the paper. With `.training(truncation_is_terminal=True)` (seed 0):
+success 1.00 and collisions 0.00 from 7,018 episodes on; see the document for why.
 """
 
 import sys

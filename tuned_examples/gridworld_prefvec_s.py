@@ -12,10 +12,11 @@ The config this runs (rllib_prefvec/variants.py), with the paper's defaults (§V
 How to run (the paper's budget is 20,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/gridworld_prefvec_s.py [--episodes 20000] [--seed 0] [--num-env-runners 2]
 
-Results to expect (measured 2026-12-13, 2-core machine, 10,000 episodes, seed 0, 14 min): with
-`.training(truncation_is_terminal=True)`, final evaluation success 1.00 and collisions 0.00, first
->= 90% at 9,543 episodes. The default (time limit bootstraps) is not measured yet; PrefVeC_D
-stays idle with it (docs/results-gridworld.md).
+Results to expect (measured 2026-12-13, 2-core machine; docs/results-gridworld.md): at 3,000
+episodes, 3 seeds (2.6 min a run), final evaluation success 0.06 ± 0.04 and collisions 0.00 — it
+stands still. At 10,000 episodes, seed 0, with `.training(truncation_is_terminal=True)` (measured
+before the learning warm-up was counted once per run): success 1.00 and collisions 0.00, first
+>= 90% at 9,543 episodes.
 """
 
 import sys
