@@ -14,8 +14,9 @@ How to run (the paper's budget is 20,000 episodes, 3 seeds):
 
 Results to expect (measured 2026-12-13, 2-core machine, 10,000 episodes, 3 seeds, 9.5 min a run
 alone; docs/results-gridworld.md): final evaluation success 0.06 ± 0.05, collisions 0.00 — the
-agent stands still, short of the paper. With `.training(truncation_is_terminal=True)` (seed 0):
-success 1.00 and collisions 0.00 from 7,018 episodes on; see the document for why.
+agent stands still, short of the paper. With `.training(truncation_is_terminal=True)` (3 seeds):
+success 0.70 ± 0.43 and collisions 0.00; seeds 0 and 2 at 1.00 from 7,018 and 9,018 episodes on,
+seed 1 at 0.09. See the document for why.
 """
 
 import sys
