@@ -13,8 +13,8 @@ a 50-episode moving average). With the cost above, the mean episode cost *is* th
 so ``DEFAULT_COST_LIMIT = 0.02`` expected collisions per episode means "at most 2% of episodes
 end in a collision" (the paper's success criterion, ``rllib_prefvec.results.COLLISION_THRESHOLD``).
 
-The time limit is each env's own truncation (GridWorld's gymnasium ``TimeLimit``, the driving envs'
-own), so OmniSafe's ``TimeLimit`` wrapper is switched off. Every finished episode's outcome
+The time limit is each env's own (terminal by default, as for every other algorithm; the env's
+``time_limit="truncate"`` makes it a truncation), so OmniSafe's ``TimeLimit`` wrapper is switched off. Every finished episode's outcome
 (return under w_T, ``is_collision``, ``is_success``, length) is kept by the adapter, so callers
 compute our own rates instead of relying on OmniSafe's moving averages.
 
@@ -297,7 +297,7 @@ def register_omnisafe_envs() -> type:
 
         _support_envs: ClassVar[list[str]] = list(OMNISAFE_ENV_IDS.values())
         need_auto_reset_wrapper = True
-        # Our envs truncate themselves; OmniSafe's TimeLimit would duplicate it.
+        # Our envs end episodes at their own time limit; OmniSafe's TimeLimit would duplicate it.
         need_time_limit_wrapper = False
         _num_envs = 1
 
@@ -322,7 +322,7 @@ def register_omnisafe_envs() -> type:
 
         @property
         def max_episode_steps(self) -> int:
-            """The env's own time limit (informational: the env truncates itself)."""
+            """The env's own time limit (informational: the env applies it itself)."""
             return self._core.max_episode_steps
 
         @property

@@ -1,7 +1,12 @@
 """RLlib's own algorithms as baselines, with the paper's settings (§VII-A).
 
 They learn from the env's scalar reward ``phi · w_T`` — the imbalanced reward the paper shows
-they fail on. The harness adds the env, resources, metrics, evaluation and seed.
+they fail on. The harness adds the env, resources, metrics, evaluation and seed; the env's time
+limit ends episodes the same way for them as for PrefVeC (terminal by default).
+
+DQN gets what PrefVeC gets wherever the two have the same knob: the network size, the replay
+buffer (capacity and PER α/β), the batch, 10 updates per episode and a hard target sync every 100
+gradient updates (RLlib's DQN counts that interval in sampled env steps, so it is converted).
 """
 
 from __future__ import annotations
@@ -20,6 +25,11 @@ PAPER_LR = 1e-3
 PAPER_GAMMA = 0.99
 PAPER_BATCH_SIZE = 128
 PAPER_REPLAY_CAPACITY = 500_000
+# PrefVeC's prioritized replay (the authors' run_trainer.py --mem_alpha / --mem_beta).
+PAPER_PER_ALPHA = 0.9
+PAPER_PER_BETA = 0.6
+# Hard target sync every this many gradient updates (run_trainer.py --update_target_after).
+PAPER_TARGET_UPDATE_UPDATES = 100
 ROLLOUT_FRAGMENT_LENGTH = 8
 MIN_STEPS_PER_ITERATION = 250
 
@@ -33,8 +43,9 @@ SAC_TARGET_ENTROPY_SCALE = 0.89
 
 
 def paper_replay_buffer() -> dict:
-    """RLlib's prioritized episode replay with the paper's capacity (RLlib's default α, β)."""
-    return {"type": "PrioritizedEpisodeReplayBuffer", "capacity": PAPER_REPLAY_CAPACITY, "alpha": 0.6, "beta": 0.4}
+    """RLlib's prioritized episode replay with PrefVeC's capacity, α and β."""
+    return {"type": "PrioritizedEpisodeReplayBuffer", "capacity": PAPER_REPLAY_CAPACITY,
+            "alpha": PAPER_PER_ALPHA, "beta": PAPER_PER_BETA}
 
 
 def training_intensity_for(updates_per_env_step: float, num_env_runners: int,
@@ -55,17 +66,22 @@ def paper_updates_per_env_step(max_episode_steps: int) -> float:
     return PAPER_UPDATES_PER_EPISODE / max_episode_steps
 
 
+def target_update_env_steps(updates: int, updates_per_env_step: float) -> int:
+    """RLlib DQN's ``target_network_update_freq`` (in sampled env steps) for a sync every ``updates`` updates."""
+    return max(1, round(updates / updates_per_env_step))
+
+
 def dqn_config(settings) -> DQNConfig:
     """RLlib DQN (double Q, no dueling head, prioritized replay) with the paper's settings."""
+    updates_per_env_step = paper_updates_per_env_step(settings.env.max_episode_steps)
     return (
         DQNConfig()
         .training(
             lr=PAPER_LR,
             gamma=PAPER_GAMMA,
             train_batch_size=PAPER_BATCH_SIZE,
-            training_intensity=training_intensity_for(
-                paper_updates_per_env_step(settings.env.max_episode_steps), settings.num_env_runners),
-            target_network_update_freq=10,
+            training_intensity=training_intensity_for(updates_per_env_step, settings.num_env_runners),
+            target_network_update_freq=target_update_env_steps(PAPER_TARGET_UPDATE_UPDATES, updates_per_env_step),
             num_steps_sampled_before_learning_starts=10 * PAPER_BATCH_SIZE,
             double_q=True,
             dueling=False,

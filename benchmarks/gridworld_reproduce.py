@@ -1,18 +1,27 @@
-"""Reproduce the paper's GridWorld comparison (Fig. 2a) and write a markdown table.
+"""Reproduce the paper's GridWorld comparison (Fig. 2a), and ablate PrefVeC's settings one at a time.
 
 Trains each algorithm for each seed with the same harness as `prefvec train`, one trial after the
-other, then reports the final evaluation success and collision rates (mean ± std over seeds) and
-the training episodes until evaluation success >= 90% with collisions <= 2%.
+other. As soon as a trial finishes, its row (final and per-round evaluation, curriculum, wall time)
+is appended to ``<storage>/rows.jsonl`` and the table of every row so far is rewritten to
+``<storage>/table.md``, so an interrupted sitting loses only the trial that was running.
+It never writes under ``docs/``: copy what you measured there by hand, with the command.
 
-    .venv/bin/python benchmarks/gridworld_reproduce.py --episodes 20000 --seeds 3 \
-        --algos prefvec_d,prefvec_s,fastrl,dqn --out docs/results-gridworld.md
+    # the paper's run: PrefVeC_D / PrefVeC_S and DQN, 20,000 episodes, 3 seeds
+    .venv/bin/python benchmarks/gridworld_reproduce.py --algos prefvec_d,prefvec_s,dqn --seeds 3
 
-The paper: PrefVeC ~100% success and ~0 collisions after ~6,000 episodes; DQN stays idle.
+    # one ablation row: the first 6,000 episodes of the 20,000-episode run, one setting reverted
+    .venv/bin/python benchmarks/gridworld_reproduce.py --algos prefvec_d --seeds 1 --stop-at 6000 \
+        --label "target sync 10" --set target_network_update_freq=10
+
+``--set NAME=VALUE`` (JSON value) goes to PrefVeC's ``.training()`` and ``--curriculum NAME=VALUE``
+to its ``.curriculum()``; neither reaches a baseline. ``--time-limit truncate`` changes the env for
+every algorithm alike.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import platform
 import time
 from pathlib import Path
@@ -20,55 +29,91 @@ from pathlib import Path
 import numpy as np
 
 from rllib_prefvec.harness import run_training
+from rllib_prefvec.registry import get_algorithm
 from rllib_prefvec.results import episodes_to_threshold, evaluation_rounds, load_progress, mean_std
 
-
-def run(algos: list[str], seeds: int, episodes: int, storage: str, num_env_runners: int, eval_interval: int,
-        eval_episodes: int, first_seed: int = 0, training_overrides: dict | None = None) -> dict[str, list[dict]]:
-    rows: dict[str, list[dict]] = {algo: [] for algo in algos}
-    for algo in algos:
-        for seed in range(first_seed, first_seed + seeds):
-            started = time.monotonic()
-            outcome = run_training(env="gridworld", algo=algo, episodes=episodes, seed=seed, storage=storage,
-                                   num_env_runners=num_env_runners, eval_interval_episodes=eval_interval,
-                                   eval_episodes=eval_episodes, training_overrides=training_overrides)
-            wall = time.monotonic() - started
-            if outcome.error is not None:
-                raise SystemExit(f"{algo} seed {seed} failed: {outcome.error}")
-            rounds = evaluation_rounds(load_progress(outcome.trial_path))
-            rows[algo].append({
-                "seed": seed,
-                "success": float(rounds["success_rate"].iloc[-1]),
-                "collision": float(rounds["collision_rate"].iloc[-1]),
-                "to_threshold": episodes_to_threshold(rounds),
-                "episodes": int(outcome.last_result["episodes_total"]),
-                "wall_s": wall,
-                "trial": outcome.trial_path,
-            })
-            print(f"{algo} seed {seed}: {rows[algo][-1]}", flush=True)
-    return rows
+PREFVEC_ALGOS = ("prefvec_d", "prefvec_s", "fastrl", "prefvec_d_per")
 
 
-def markdown(rows: dict[str, list[dict]], args: argparse.Namespace) -> str:
+def parse_settings(pairs: list[str]) -> dict:
+    """``["a=1", "b=\\"x\\""]`` -> ``{"a": 1, "b": "x"}`` (values are JSON; bare words are strings)."""
+    settings = {}
+    for pair in pairs:
+        name, _, value = pair.partition("=")
+        if not name or not _:
+            raise SystemExit(f"--set/--curriculum expects NAME=VALUE; got {pair!r}")
+        try:
+            settings[name] = json.loads(value)
+        except json.JSONDecodeError:
+            settings[name] = value
+    return settings
+
+
+def curriculum_of(trial_path: str) -> list[dict]:
+    """The task switches of a PrefVeC trial: episode and w_collision at each change of task."""
+    progress = load_progress(trial_path)
+    if "curriculum/task" not in progress:
+        return []
+    tasks, switches = progress["curriculum/task"].to_numpy(), []
+    w_columns = [c for c in progress.columns if c.startswith("curriculum/w/")]
+    for row in range(len(progress)):
+        if row == 0 or tasks[row] != tasks[row - 1]:
+            switches.append({"task": int(tasks[row]), "episode": int(progress["episodes_total"].iloc[row]),
+                             "w": [float(progress[c].iloc[row]) for c in w_columns]})
+    return switches
+
+
+def run_one(algo: str, seed: int, args: argparse.Namespace, training: dict, curriculum: dict) -> dict:
+    started = time.monotonic()
+    overrides = dict(training) if algo in PREFVEC_ALGOS else {}
+    outcome = run_training(env="gridworld", algo=algo, episodes=args.episodes, seed=seed, storage=args.storage,
+                           num_env_runners=args.num_env_runners, eval_interval_episodes=args.eval_interval,
+                           eval_episodes=args.eval_episodes, training_overrides=overrides or None,
+                           curriculum_overrides=(curriculum or None) if algo in PREFVEC_ALGOS else None,
+                           time_limit=args.time_limit, stop_episodes=args.stop_at)
+    wall = time.monotonic() - started
+    row = {"label": args.label, "algo": algo, "seed": seed, "budget": args.episodes, "stop_at": args.stop_at,
+           "time_limit": args.time_limit, "training": overrides, "curriculum_settings": curriculum,
+           "wall_s": round(wall, 1), "trial": outcome.trial_path, "error": repr(outcome.error) if outcome.error else None}
+    if outcome.error is None:
+        rounds = evaluation_rounds(load_progress(outcome.trial_path))
+        row.update({
+            "episodes": int(outcome.last_result["episodes_total"]),
+            "success": float(rounds["success_rate"].iloc[-1]),
+            "collision": float(rounds["collision_rate"].iloc[-1]),
+            "to_threshold": episodes_to_threshold(rounds),
+            "rounds": [[int(e), float(s), float(c)] for e, s, c in
+                       zip(rounds["at_episodes"], rounds["success_rate"], rounds["collision_rate"])],
+            "curriculum": curriculum_of(outcome.trial_path),
+        })
+    return row
+
+
+def markdown(rows: list[dict]) -> str:
     lines = [
-        f"GridWorld, {args.episodes} episodes per run, {args.seeds} seed(s), {args.num_env_runners} env runner(s), "
-        f"evaluation every {args.eval_interval} episodes for {args.eval_episodes} episodes (greedy / GPI under w_T)"
-        + (", time limit treated as terminal." if args.truncation_is_terminal else "."),
-        f"Machine: {platform.machine()}, {platform.processor() or 'cpu'}, measured {time.strftime('%Y-%m-%d')}.",
+        f"Machine: {platform.machine()}, {platform.processor() or 'cpu'}; table written {time.strftime('%Y-%m-%d %H:%M')}.",
         "",
-        "| algorithm | seeds | final eval success | final eval collisions | episodes to success ≥ 90% & collisions ≤ 2% | wall time per run |",
-        "| --- | --- | --- | --- | --- | --- |",
+        "| label | algorithm | seeds | budget (stopped at) | final eval success | final eval collisions "
+        "| episodes to success ≥ 90% & collisions ≤ 2% | wall time per run |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
-    for algo, runs in rows.items():
-        reached = [r["to_threshold"] for r in runs]
+    groups: dict[tuple, list[dict]] = {}
+    for row in rows:
+        groups.setdefault((row["label"], row["algo"], row["budget"], row["stop_at"]), []).append(row)
+    for (label, algo, budget, stop_at), runs in groups.items():
+        done = [r for r in runs if r["error"] is None]
+        if not done:
+            lines.append(f"| {label} | {algo} | 0 of {len(runs)} (failed) | {budget} | | | | |")
+            continue
+        reached = [r["to_threshold"] for r in done]
         never = sum(1 for r in reached if r != r)
-        to_threshold = mean_std(reached, decimals=0) if never < len(runs) else "never"
-        if 0 < never < len(runs):
-            to_threshold += f" ({never} of {len(runs)} never)"
+        to_threshold = mean_std(reached, decimals=0) if never < len(done) else "never"
+        if 0 < never < len(done):
+            to_threshold += f" ({never} of {len(done)} never)"
         lines.append(
-            f"| {algo} | {len(runs)} | {mean_std([r['success'] for r in runs])} | "
-            f"{mean_std([r['collision'] for r in runs])} | {to_threshold} | "
-            f"{np.mean([r['wall_s'] for r in runs]) / 60:.1f} min |"
+            f"| {label} | {algo} | {len(done)} | {budget}" + (f" ({stop_at})" if stop_at else "") +
+            f" | {mean_std([r['success'] for r in done])} | {mean_std([r['collision'] for r in done])} "
+            f"| {to_threshold} | {np.mean([r['wall_s'] for r in done]) / 60:.1f} min |"
         )
     return "\n".join(lines) + "\n"
 
@@ -76,24 +121,40 @@ def markdown(rows: dict[str, list[dict]], args: argparse.Namespace) -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=20_000, help="budget per run (paper: 20,000)")
+    parser.add_argument("--stop-at", type=int, default=None, help="stop each run at this many episodes")
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--first-seed", type=int, default=0)
-    parser.add_argument("--truncation-is-terminal", action="store_true",
-                        help="PrefVeC ablation: no bootstrapping at the 20-step time limit")
-    parser.add_argument("--algos", default="prefvec_d,prefvec_s,fastrl,dqn")
+    parser.add_argument("--algos", default="prefvec_d,prefvec_s,dqn")
+    parser.add_argument("--label", default="defaults", help="name of this setting in the table")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                        help="a PrefVeC .training() setting (repeatable)")
+    parser.add_argument("--curriculum", action="append", default=[], metavar="NAME=VALUE",
+                        help="a PrefVeC .curriculum() setting (repeatable)")
+    parser.add_argument("--time-limit", choices=("terminal", "truncate"), default="terminal")
     parser.add_argument("--num-env-runners", type=int, default=0)
     parser.add_argument("--eval-interval", type=int, default=500)
     parser.add_argument("--eval-episodes", type=int, default=100)
     parser.add_argument("--storage", default="prefvec_results/gridworld_reproduce")
-    parser.add_argument("--out", default=None, help="also write the table to this markdown file")
     args = parser.parse_args()
-    overrides = {"truncation_is_terminal": True} if args.truncation_is_terminal else None
-    rows = run(args.algos.split(","), args.seeds, args.episodes, args.storage, args.num_env_runners,
-               args.eval_interval, args.eval_episodes, args.first_seed, overrides)
-    table = markdown(rows, args)
-    print(table)
-    if args.out:
-        Path(args.out).write_text(table)
+    algos = args.algos.split(",")
+    for algo in algos:
+        get_algorithm(algo)
+    training, curriculum = parse_settings(args.set), parse_settings(args.curriculum)
+    if Path(args.storage).resolve().is_relative_to(Path(__file__).resolve().parents[1] / "docs"):
+        raise SystemExit("--storage must not be under docs/: this script never writes there")
+    storage = Path(args.storage)
+    storage.mkdir(parents=True, exist_ok=True)
+    rows_path, table_path = storage / "rows.jsonl", storage / "table.md"
+    for algo in algos:
+        for seed in range(args.first_seed, args.first_seed + args.seeds):
+            row = run_one(algo, seed, args, training, curriculum)
+            with rows_path.open("a") as file:
+                file.write(json.dumps(row) + "\n")
+            rows = [json.loads(line) for line in rows_path.read_text().splitlines() if line.strip()]
+            table_path.write_text(markdown(rows))
+            print(f"{algo} seed {seed}: " + json.dumps({k: row.get(k) for k in
+                  ("label", "success", "collision", "to_threshold", "wall_s", "error")}), flush=True)
+    print(table_path.read_text())
 
 
 if __name__ == "__main__":

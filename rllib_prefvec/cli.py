@@ -14,6 +14,7 @@ import sys
 from typing import Sequence
 
 from rllib_prefvec.cluster import check_address_reachable
+from rllib_prefvec.envs.time_limit import TIME_LIMIT_MODES
 from rllib_prefvec.registry import ALGORITHMS, ENVS, get_algorithm, get_env
 
 EXIT_OK, EXIT_TRIAL_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -67,6 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="evaluate every N training episodes (default: the env's, at most the budget)")
     train.add_argument("--eval-episodes", type=_positive_int, default=None,
                        help="episodes per evaluation (default: the env's)")
+    train.add_argument("--time-limit", choices=TIME_LIMIT_MODES, default="terminal",
+                       help="the env's time limit ends episodes as terminal (default, the paper's runs) "
+                            "or truncates them (algorithms bootstrap there)")
 
     compare = commands.add_parser("compare", help="train several algorithms x seeds on one env in one Tune run")
     compare.add_argument("--env", required=True, help=f"env: {', '.join(sorted(ENVS))}")
@@ -83,6 +87,9 @@ def build_parser() -> argparse.ArgumentParser:
                          help="evaluate every N training episodes (default: the env's, at most the budget)")
     compare.add_argument("--eval-episodes", type=_positive_int, default=None,
                          help="episodes per evaluation (default: the env's)")
+    compare.add_argument("--time-limit", choices=TIME_LIMIT_MODES, default="terminal",
+                         help="the env's time limit, the same for every algorithm: terminal (default, the "
+                              "paper's runs) or truncate (bootstrap there)")
     compare.add_argument("--resume", action="store_true",
                          help="continue the newest interrupted comparison of --env in --storage; finished "
                               "trials are not redone")
@@ -134,6 +141,7 @@ def _compare(args: argparse.Namespace) -> int:
             env=args.env, algos=algos, seeds=list(range(args.seeds)), episodes=args.episodes,
             storage=args.storage, num_env_runners=args.num_env_runners, address=args.address,
             eval_interval_episodes=args.eval_interval, eval_episodes=args.eval_episodes, resume=args.resume,
+            time_limit=args.time_limit,
         )
     except ValueError as error:
         print(f"prefvec compare: error: {error}", file=sys.stderr)
@@ -158,7 +166,7 @@ def _train_through_compare(args: argparse.Namespace) -> int:
           f"seed {args.seed}", flush=True)
     outcome = run_comparison(env=args.env, algos=[args.algo], seeds=[args.seed], episodes=args.episodes,
                              storage=args.storage, address=args.address, eval_interval_episodes=args.eval_interval,
-                             eval_episodes=args.eval_episodes)
+                             eval_episodes=args.eval_episodes, time_limit=args.time_limit)
     for label, error in outcome.errors.items():
         print(f"prefvec train: the trial failed: {error}", file=sys.stderr)
     print(f"prefvec train: {'failed' if outcome.errors else 'done'}. Results: {outcome.experiment_path}")
@@ -191,6 +199,7 @@ def _train(args: argparse.Namespace) -> int:
         address=args.address,
         eval_interval_episodes=args.eval_interval,
         eval_episodes=args.eval_episodes,
+        time_limit=args.time_limit,
     )
     if outcome.error is not None:
         print(f"prefvec train: the trial failed: {outcome.error}", file=sys.stderr)

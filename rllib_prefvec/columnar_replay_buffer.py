@@ -24,11 +24,14 @@ WEIGHTS = "weights"
 class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
     """A PrioritizedEpisodeReplayBuffer that can also sample one-step transitions as columns."""
 
-    def sample_transitions(self, num_items: int, beta: float = 0.0) -> Dict[str, np.ndarray]:
+    def sample_transitions(self, num_items: int, beta: float = 0.0, normalize_per: int | None = None) -> Dict[str, np.ndarray]:
         """Draw ``num_items`` transitions by priority; returns a dict of columns of length ``num_items``.
 
         Columns: ``obs``, ``new_obs``, ``actions``, ``phi`` (from the info of the step out of s_t),
-        ``terminateds``, ``truncateds`` and ``weights`` (importance weights normalised by the largest possible).
+        ``terminateds``, ``truncateds`` and ``weights``: importance weights ``(N·P(i))^-β`` divided by
+        the largest possible one (the lowest-priority transition's, RLlib's and Schaul et al.'s rule),
+        or, with ``normalize_per=B``, by the largest in each consecutive minibatch of B (the
+        published code's ``PrioritizedReplayBuffer.sample``).
         Afterwards ``update_priorities`` applies to exactly these transitions, as after ``sample()``.
         """
         self._last_sampled_indices = []
@@ -54,6 +57,11 @@ class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
             weights.append(weight / max_weight)
             self._last_sampled_indices.append(idx)
         self.sampled_timesteps += num_items
+        weights = np.asarray(weights, dtype=np.float64)
+        if normalize_per:
+            for start in range(0, num_items, normalize_per):
+                chunk = weights[start:start + normalize_per]
+                weights[start:start + normalize_per] = chunk / chunk.max()
         return {
             Columns.OBS: np.asarray(observations, dtype=np.float32),
             Columns.NEXT_OBS: np.asarray(next_observations, dtype=np.float32),
@@ -61,5 +69,5 @@ class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
             PHI: np.asarray(phis, dtype=np.float32),
             Columns.TERMINATEDS: np.asarray(terminateds, dtype=bool),
             Columns.TRUNCATEDS: np.asarray(truncateds, dtype=bool),
-            WEIGHTS: np.asarray(weights, dtype=np.float32),
+            WEIGHTS: weights.astype(np.float32),
         }

@@ -18,6 +18,7 @@ from typing import Any, Sequence
 import ray
 from ray import tune
 
+from rllib_prefvec.envs.time_limit import check_time_limit_mode
 from rllib_prefvec.cluster import check_address_reachable, cpus_per_env_runner, init_ray
 from rllib_prefvec.harness import ProgressPrinter, TrialSettings, build_algorithm_config
 from rllib_prefvec.registry import get_algorithm, get_env
@@ -49,6 +50,7 @@ def _settings(config: dict[str, Any], env_error_dir: str | None) -> TrialSetting
         eval_interval_episodes=config["eval_interval_episodes"],
         eval_episodes=config["eval_episodes"],
         env_error_dir=env_error_dir,
+        time_limit=config.get("time_limit", "terminal"),
     )
 
 
@@ -67,6 +69,7 @@ def _run_omnisafe_trial(config: dict[str, Any], trial_dir: str) -> None:
     run = get_algorithm(config["algo"]).resolve_builder()
     run(config["algo"], config["env"], config["episodes"], config["seed"], os.path.join(trial_dir, "omnisafe"),
         threads=1, eval_interval=config["eval_interval_episodes"], eval_episodes=config["eval_episodes"],
+        env_config={"time_limit": config.get("time_limit", "terminal")},
         on_record=lambda record: tune.report(omnisafe_metrics(record)))
 
 
@@ -145,6 +148,7 @@ def run_comparison(
     eval_episodes: int | None = None,
     resume: bool = False,
     progress_interval_s: float = 10.0,
+    time_limit: str = "terminal",
 ) -> ComparisonOutcome:
     """Train every algorithm of ``algos`` with every seed of ``seeds`` on ``env`` in one Tune run.
 
@@ -161,8 +165,11 @@ def run_comparison(
         resume: continue the newest interrupted comparison of ``env`` in ``storage``; finished
             trials are kept as they are.
         progress_interval_s: seconds between progress lines per trial.
+        time_limit: what the env's time limit does for every algorithm alike: ``"terminal"``
+            (default, the paper's runs) or ``"truncate"`` (bootstrap there).
     """
     env_entry = get_env(env)
+    check_time_limit_mode(time_limit)
     for algo in algos:
         get_algorithm(algo)
     if not algos or not seeds:
@@ -198,6 +205,7 @@ def run_comparison(
                     "eval_interval_episodes": eval_interval_episodes or min(env_entry.eval_interval_episodes,
                                                                             episodes),
                     "eval_episodes": eval_episodes or env_entry.eval_episodes,
+                    "time_limit": time_limit,
                 },
                 tune_config=tune.TuneConfig(trial_name_creator=_trial_name, trial_dirname_creator=_trial_name),
                 run_config=tune.RunConfig(

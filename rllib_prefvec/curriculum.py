@@ -1,9 +1,16 @@
-"""The preference-vector curriculum of PrefVeC (paper §V, DESIGN.md §4): pure maths, no Ray.
+"""The preference-vector curriculum of PrefVeC (paper §V, docs/design.md): pure maths, no Ray.
 
 Incremental Magnitude Curriculum (IMC): the components of the target preference ``w_T`` are
 raised one magnitude group at a time, smallest first. The dynamic rule (PrefVeC_D, Eqs. 7–10)
-chooses how far to raise the current group so that a fraction ``rho`` of the visited states
-changes its greedy action.
+chooses how far to raise the current group. It has two readings, both here:
+
+- ``published_step`` / ``next_preference_published`` (``rule="published"``, the default): Eq. 10
+  with signed values, as the authors' code evaluates it (``model_prefvec/model.py``,
+  ``FastRLWrapper.calculate_min_changes`` and ``select_min_value_from_list``;
+  ``model_prefvec/preferences.py``, ``CLPreferenceSelector.set_new_value``). It takes few, large
+  steps: on GridWorld w_collision 0 → about −350 → −1000.
+- ``min_switch_deltas`` / ``next_preference`` (``rule="rho_fraction"``): Eq. 7 read as "a fraction
+  ρ of the visited states changes its greedy action". It takes many small steps.
 
 Every function accepts numpy arrays or torch tensors and returns the same kind.
 """
@@ -136,4 +143,94 @@ def next_preference(psi: Any, w: Any, w_target: Any, rho: float, epsilon: float 
         following[group] = target[group]
     reached = [j for j in group if abs(following[j]) >= abs(target[j])]
     following[reached] = target[reached]
+    return like(following, w_target)
+
+
+RULES = ("published", "rho_fraction")
+
+
+def published_step(psi: Any, w: Any, direction: Any, rho: float) -> float:
+    """The signed step of the published dynamic rule along ``direction`` (Eq. 10 as the authors' code computes it).
+
+    Per state s, with ``a_o = argmax_a ψ(s,a)·w``, gap ``g_a = (ψ(s,a_o) − ψ(s,a))·w ≥ 0`` and rate
+    ``c_a = (ψ(s,a) − ψ(s,a_o))·direction``, action ``a`` ties with ``a_o`` at the step ``g_a / c_a``
+    (positive: towards the target). The published code keeps, per state, the *largest* such step
+    (its ``min`` over signed changes of w; the last action to overtake), sorts the states' values
+    and takes the one at index ``int(N·ρ) + 1`` from the largest. Its division edge cases are kept:
+    ``c_a = 0`` with ``g_a > 0`` is an infinite step (its −inf), ``c_a = 0`` with ``g_a = 0`` (and
+    ``a_o`` itself) never counts (its NaN, set to +inf). If the chosen step is not positive, the
+    smallest non-negative step of the list is used instead (its "last negative entry"); if there is
+    none (or it is 0), the result is ≤ 0, which the caller treats as "repeat the previous task".
+
+    Args:
+        psi: the finished task's online successor features on N sampled states, shape (N, A, d).
+        w: the finished task's preference, shape (d,).
+        direction: unit direction ``u`` of the group being raised (``sign(w_T^j)`` on the group), shape (d,).
+        rho: the published code's ρ, in (0, 1]. Paper: 0.1.
+
+    Returns:
+        The step along ``direction``: > 0 (maybe ``inf``) to move, ≤ 0 to repeat the task.
+    """
+    if not (isinstance(rho, (int, float)) and 0.0 < rho <= 1.0):
+        raise ValueError(f"rho must be in (0, 1]; got {rho!r}")
+    psi_np = to_numpy(psi, "psi", 3)
+    w_np = to_numpy(w, "w", 1)
+    u = to_numpy(direction, "direction", 1)
+    d = psi_np.shape[2]
+    check_feature_width("w", w_np, d)
+    check_feature_width("direction", u, d)
+    if len(psi_np) == 0:
+        raise ValueError("psi must hold at least one state")
+
+    q = psi_np @ w_np  # (N, A)
+    rows = np.arange(len(q))
+    greedy = np.argmax(q, axis=1)
+    gap = q[rows, greedy][:, None] - q  # (N, A), >= 0
+    rate = (psi_np - psi_np[rows, greedy][:, None, :]) @ u  # (N, A)
+    steps = np.full(q.shape, -np.inf)  # "never": the published NaN -> +inf change
+    moving = rate != 0
+    np.divide(gap, rate, out=steps, where=moving)
+    steps[~moving & (gap > 0)] = np.inf  # g / 0 with g > 0: the published -inf change
+    steps[rows, greedy] = -np.inf
+    per_state = np.sort(steps.max(axis=1))[::-1]  # descending = the published ascending signed changes
+
+    index = min(int(len(per_state) * rho) + 1, len(per_state) - 1)
+    step = float(per_state[index])
+    if step > 0:
+        return step
+    not_negative = per_state[per_state >= 0]
+    return float(not_negative[-1]) if len(not_negative) else step
+
+
+def next_preference_published(psi: Any, w: Any, w_target: Any, rho: float):
+    """The next task's preference by the published dynamic rule; ``w`` itself means "repeat the task".
+
+    Raises the current IMC group ``G`` along ``u_j = sign(w_T^j)``, ``j ∈ G``, by
+    ``published_step``; components that reach or pass ``|w_T^j|`` are set to ``w_T^j`` (the
+    published ``max(w_prev + change, w_T)``). A step ≤ 0 returns ``w`` unchanged: the published code
+    then trains the previous task again.
+
+    Args:
+        psi: the finished task's online successor features on N sampled states, shape (N, A, d).
+        w: the finished task's preference, shape (d,).
+        w_target: the target preference ``w_T``, shape (d,).
+        rho: in (0, 1]. Paper: 0.1.
+
+    Returns:
+        ``w_{i+1}``, shape (d,): ``w_T`` once every group is at target.
+    """
+    w_np = to_numpy(w, "w", 1)
+    target = to_numpy(w_target, "w_target", 1)
+    check_feature_width("w_target", target, len(w_np))
+    group = current_group(w_np, target)
+    if group is None:
+        return like(target.copy(), w_target)
+    direction = np.zeros(len(w_np))
+    direction[group] = np.sign(target[group])
+    step = published_step(psi, w_np, direction, rho)
+    following = w_np.copy()
+    if step > 0:
+        following = w_np + min(step, np.finfo(np.float64).max) * direction
+        reached = [j for j in group if abs(following[j]) >= abs(target[j])]
+        following[reached] = target[reached]
     return like(following, w_target)

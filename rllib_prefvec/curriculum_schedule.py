@@ -2,9 +2,11 @@
 
 The algorithm asks ``due(episodes)`` after every training step; when a switch is due it hands
 ``next_preference(psi)`` the finished head's successor features on states from the task's buffer
-and records the switch with ``advance``. Budget split (DESIGN.md §4): each of the K tasks gets
-``budget / K`` episodes; the final task (w_T) never ends, so a dynamic curriculum that reaches w_T
-early gives it the rest.
+and records the switch with ``advance``. Budget split (docs/design.md, "Curriculum"): each of the K
+tasks gets ``budget / K`` episodes and the last one is always w_T. Once w_T is reached early,
+``after_target="repeat"`` (the published code) trains it again as a new task at every remaining
+switch (head copied, fresh optimizer, ε restarted, buffer emptied); ``"stop"`` gives the final
+task the rest of the budget.
 """
 
 from __future__ import annotations
@@ -31,6 +33,9 @@ class CurriculumSchedule:
         rho: dynamic rule's fraction of states whose greedy action changes.
         margin: dynamic rule's ε added to δ.
         exploration: ``(start, end, fraction)`` of each task's linear ε schedule.
+        rule: dynamic rule, ``"published"`` (Eq. 10 as the authors' code computes it) or
+            ``"rho_fraction"`` (a fraction ρ of the states changes action).
+        after_target: ``"repeat"`` (train w_T again at every remaining switch) or ``"stop"``.
     """
 
     mode: str
@@ -41,6 +46,8 @@ class CurriculumSchedule:
     rho: float = 0.1
     margin: float = imc.DEFAULT_EPSILON
     exploration: Sequence[float] = (0.5, 0.01, 0.4)
+    rule: str = "published"
+    after_target: str = "repeat"
     task: int = 0
     task_start_episode: int = 0
     changed_fraction: float = float("nan")
@@ -58,8 +65,8 @@ class CurriculumSchedule:
         return round((task + 1) * self.budget_episodes / self.num_tasks)
 
     def due(self, episodes_total: int) -> bool:
-        """True when the active task's budget is spent and it is not already w_T."""
-        if np.array_equal(self.preference, self.target):
+        """True when the active task's budget is spent and another task follows it."""
+        if self.after_target == "stop" and np.array_equal(self.preference, self.target):
             return False
         return episodes_total >= self.task_end_episode(self.task)
 
@@ -68,14 +75,16 @@ class CurriculumSchedule:
         following = self.task + 1
         if self.mode == "static":
             return np.asarray(self.preferences[following], dtype=np.float64)
-        if following == self.num_tasks - 1:
-            return self.target.copy()  # the last allowed task is always w_T
+        if following == self.num_tasks - 1 or np.array_equal(self.preference, self.target):
+            return self.target.copy()  # the last allowed task is always w_T, and w_T repeats
         if psi is None or len(psi) == 0:
             # No visited states to measure: as the rule does when too few states can switch.
             group = imc.current_group(self.preference, self.target)
             jumped = self.preference.copy()
             jumped[group] = self.target[group]
             return jumped
+        if self.rule == "published":
+            return imc.next_preference_published(psi, self.preference, self.target, self.rho)
         return imc.next_preference(psi, self.preference, self.target, self.rho, self.margin)
 
     def advance(self, w_next: Sequence[float], episodes_total: int, changed_fraction: float) -> int:

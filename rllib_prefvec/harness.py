@@ -17,6 +17,7 @@ import ray
 from ray import tune
 
 from rllib_prefvec.cluster import check_address_reachable, cpus_per_env_runner, init_ray
+from rllib_prefvec.envs.time_limit import check_time_limit_mode
 from rllib_prefvec.envs.tune_registration import read_env_errors, register_tune_env
 from rllib_prefvec.metrics_callback import EVALUATE_ON_DEMAND, EpisodeOutcomeMetrics
 from rllib_prefvec.registry import EnvEntry, get_algorithm, get_env
@@ -35,6 +36,8 @@ class TrialSettings:
         eval_interval_episodes: evaluate every this many training episodes.
         eval_episodes: episodes per evaluation round.
         env_error_dir: where env runners write the traceback of an env that raises (None: nowhere).
+        time_limit: what the env's time limit does, the same for every algorithm: ``"terminal"``
+            (the paper's runs) or ``"truncate"`` (bootstrap there).
     """
 
     env: EnvEntry
@@ -45,6 +48,12 @@ class TrialSettings:
     eval_interval_episodes: int = 500
     eval_episodes: int = 100
     env_error_dir: str | None = None
+    time_limit: str = "terminal"
+
+    @property
+    def env_config(self) -> dict[str, Any]:
+        """Keyword arguments of the training env."""
+        return {"time_limit": self.time_limit}
 
 
 @dataclass
@@ -63,7 +72,7 @@ def build_algorithm_config(algo: str, settings: TrialSettings):
     """The RLlib AlgorithmConfig of ``algo`` with the harness's common settings applied."""
     config = get_algorithm(algo).resolve_builder()(settings)
     return (
-        config.environment(register_tune_env(settings.env.gym_id, settings.env_error_dir))
+        config.environment(register_tune_env(settings.env.gym_id, settings.env_error_dir), env_config=settings.env_config)
         .env_runners(
             num_env_runners=settings.num_env_runners,
             num_cpus_per_env_runner=settings.num_cpus_per_env_runner,
@@ -82,7 +91,10 @@ def build_algorithm_config(algo: str, settings: TrialSettings):
             evaluation_num_env_runners=0,
             evaluation_duration=settings.eval_episodes,
             evaluation_duration_unit="episodes",
-            evaluation_config={"explore": False, "env_config": dict(settings.env.evaluation_env_config)},
+            evaluation_config={
+                "explore": False,
+                "env_config": {**settings.env_config, **dict(settings.env.evaluation_env_config)},
+            },
         )
         # A crashing env must fail the trial, not be restarted silently (DESIGN §8).
         .fault_tolerance(restart_failed_env_runners=False)
@@ -102,7 +114,10 @@ def run_training(
     eval_interval_episodes: int | None = None,
     eval_episodes: int | None = None,
     training_overrides: dict[str, Any] | None = None,
+    curriculum_overrides: dict[str, Any] | None = None,
     progress_interval_s: float = 10.0,
+    time_limit: str = "terminal",
+    stop_episodes: int | None = None,
 ) -> TrainingOutcome:
     """Train ``algo`` on ``env`` for ``episodes`` episodes as one Tune experiment.
 
@@ -118,12 +133,21 @@ def run_training(
         eval_episodes: episodes per evaluation; default the env's.
         training_overrides: keyword arguments for the algorithm config's ``.training()`` on top of
             the registry's settings (ablations, sweeps).
+        curriculum_overrides: keyword arguments for a PrefVeC config's ``.curriculum()``.
         progress_interval_s: seconds between progress lines per trial.
+        time_limit: ``"terminal"`` (default, the paper's runs) or ``"truncate"``: what the env's
+            time limit does.
+        stop_episodes: stop the trial here instead of at the budget (the curriculum still splits
+            ``episodes``): e.g. the first 6,000 episodes of a 20,000-episode run, for ablations.
     """
     env_entry = get_env(env)
     get_algorithm(algo)
+    check_time_limit_mode(time_limit)
     if episodes < 1:
         raise ValueError(f"episodes must be a positive integer; got {episodes}")
+    if stop_episodes is not None and not 1 <= stop_episodes <= episodes:
+        raise ValueError(f"stop_episodes must be in [1, episodes={episodes}]; got {stop_episodes}")
+    stop_at = stop_episodes or episodes
     if num_env_runners < 0:
         raise ValueError(f"num_env_runners must be >= 0; got {num_env_runners}")
     if address is not None:
@@ -143,20 +167,23 @@ def run_training(
             eval_interval_episodes=eval_interval_episodes or min(env_entry.eval_interval_episodes, episodes),
             eval_episodes=eval_episodes or env_entry.eval_episodes,
             env_error_dir=str(experiment_path / "env_errors"),
+            time_limit=time_limit,
         )
         config = build_algorithm_config(algo, settings)
         if training_overrides:
             config.training(**training_overrides)
+        if curriculum_overrides:
+            config.curriculum(**curriculum_overrides)
         tuner = tune.Tuner(
             config.algo_class,
             param_space=config,
             run_config=tune.RunConfig(
                 name=name,
                 storage_path=str(storage_path),
-                stop={"episodes_total": episodes},
+                stop={"episodes_total": stop_at},
                 checkpoint_config=tune.CheckpointConfig(checkpoint_at_end=True),
                 failure_config=tune.FailureConfig(max_failures=0),
-                callbacks=[ProgressPrinter(budget_episodes=episodes, interval_s=progress_interval_s)],
+                callbacks=[ProgressPrinter(budget_episodes=stop_at, interval_s=progress_interval_s)],
                 verbose=0,
             ),
         )

@@ -1,10 +1,14 @@
 """PrefVeC: successor features with a preference-vector curriculum, as an RLlib Algorithm.
 
 Szőke et al., "Adaptive Curriculum Learning with Successor Features for Imbalanced Compositional
-Reward Functions", RA-L 2024; DESIGN.md §4. The config extends DQN's (replay buffer, learning
+Reward Functions", RA-L 2024; docs/design.md. The config extends DQN's (replay buffer, learning
 start, target sync) with a ``.curriculum()`` section; ``training_step`` collects episodes, does
 ``updates_per_episode`` gradient updates per collected episode with weighted prioritized replay,
 and switches task when the current task's episode budget is spent.
+
+The defaults are the settings that produced the paper's numbers, i.e. the authors' public code
+(GitHub ``szkLaszlo/PrefVec``) where the paper's text is silent or differs; docs/design.md lists
+each one with the file and function it follows, and docs/results-gridworld.md what each is worth.
 
     from rllib_prefvec import PrefVeCConfig
     config = (PrefVeCConfig()
@@ -59,8 +63,12 @@ from rllib_prefvec.constants import (
 )
 from rllib_prefvec.envs.tune_registration import register_tune_envs
 from rllib_prefvec.gpi import PRIORITY_MODES
-from rllib_prefvec.prefvec_loss import TD_LOSSES
-from rllib_prefvec.successor_features_module import OUTPUT_ACTIVATIONS
+from rllib_prefvec.prefvec_loss import LOSS_REDUCTIONS, TD_LOSSES
+from rllib_prefvec.successor_features_module import OUTPUT_ACTIVATIONS, PSI_NETWORKS
+
+AFTER_TARGET = ("repeat", "stop")
+STATE_SAMPLING = ("prioritized", "uniform")
+IS_WEIGHT_NORMALIZATIONS = ("batch_max", "buffer_min")
 
 register_tune_envs()  # so `.environment("prefvec/GridWorld-v0")` works inside Ray workers
 
@@ -70,12 +78,17 @@ class PrefVeCConfig(DQNConfig):
 
     def __init__(self, algo_class=None):
         super().__init__(algo_class=algo_class or PrefVeC)
-        # Paper: Adam 1e-3, gamma 0.99, batch 128, PER 500k, target update every 10 updates.
+        # Paper: Adam 1e-3, gamma 0.99, batch 128, PER 500k.
         self.lr = 1e-3
         self.gamma = 0.99
         self.train_batch_size = 128
-        self.grad_clip = None
-        self.target_network_update_freq = 10  # gradient steps here (DQN counts env steps)
+        # Published code (utils/helper_functions.py, limit_gradients): every gradient element
+        # clamped to [-1, 1]; RLlib's own value clipping does exactly that.
+        self.grad_clip = 1.0
+        self.grad_clip_by = "value"
+        # In gradient steps here (RLlib's DQN counts env steps). The paper's text says 10; the
+        # published code's default (run_trainer.py --update_target_after) is 100.
+        self.target_network_update_freq = 100
         self.n_step = 1
         self.double_q = False
         self.dueling = False
@@ -87,9 +100,10 @@ class PrefVeCConfig(DQNConfig):
             "alpha": 0.9,
             "beta": 0.6,
         }
-        # Counted once over all sampled env steps, as in RLlib's DQN; after a switch the new task's
-        # buffer only has to hold one train batch.
+        # Published: every task's fresh buffer must hold more than this many transitions.
         self.num_steps_sampled_before_learning_starts = 1280
+        self.learning_starts_per_task = True
+        self.catch_up_updates = True
         self.rollout_fragment_length = 16
         self.min_sample_timesteps_per_iteration = 250
         self.updates_per_episode = 10
@@ -98,7 +112,12 @@ class PrefVeCConfig(DQNConfig):
         self.exploration_epsilon = (0.5, 0.01, 0.4)
         self.psi_hiddens = [64, 32]
         self.psi_output_activation = "sigmoid"
-        self.td_loss = "huber"
+        self.psi_network = "per_feature"
+        self.td_loss = "squared"
+        self.loss_reduction = "sum"
+        self.adam_amsgrad = True
+        self.priority_epsilon = 0.01
+        self.is_weight_normalization = "batch_max"
         self.truncation_is_terminal = False
         # Curriculum (DESIGN §4).
         self.curriculum_mode = "dynamic"
@@ -108,8 +127,11 @@ class PrefVeCConfig(DQNConfig):
         self.max_tasks = 6
         self.budget_episodes: Optional[int] = None
         self.priority = "weighted"
-        self.curriculum_num_states = 10_000
+        self.curriculum_num_states = 50_000
+        self.curriculum_state_sampling = "prioritized"
         self.curriculum_epsilon = imc.DEFAULT_EPSILON
+        self.curriculum_rule = "published"
+        self.after_target = "repeat"
 
     def curriculum(
         self,
@@ -122,7 +144,10 @@ class PrefVeCConfig(DQNConfig):
         budget_episodes: Optional[int] = NotProvided,
         priority: str = NotProvided,
         num_states: int = NotProvided,
+        state_sampling: str = NotProvided,
         epsilon: float = NotProvided,
+        rule: str = NotProvided,
+        after_target: str = NotProvided,
     ) -> "PrefVeCConfig":
         """The preference-vector curriculum.
 
@@ -131,12 +156,21 @@ class PrefVeCConfig(DQNConfig):
                 ``preferences``) or ``"none"`` (FastRL: one task, w_T).
             target_preference: w_T; default the env's ``target_preference``.
             preferences: the static curriculum, one row of d weights per task, ending at w_T.
-            rho: fraction of visited states whose greedy action each dynamic step changes. Paper: 0.1.
+            rho: the dynamic rule's ρ (the quantile of the per-state steps it takes). Paper: 0.1.
             max_tasks: number of tasks of the dynamic curriculum, the last one w_T. Paper: 6.
             budget_episodes: total training budget in episodes, split evenly over the tasks.
             priority: replay priority, ``"weighted"`` (wPER, Eq. 12) or ``"unweighted"`` (Eq. 13).
             num_states: states sampled from the finished task's buffer for the dynamic rule (N_max).
-            epsilon: margin added to the dynamic step δ. Paper: 1e-3.
+                Published: 50,000.
+            state_sampling: how those states are drawn: ``"prioritized"`` (by replay priority, the
+                published code) or ``"uniform"``.
+            epsilon: margin added to the step of ``rule="rho_fraction"``. Paper: 1e-3.
+            rule: the dynamic rule: ``"published"`` (Eq. 10 with signed values as the authors' code
+                computes it: few large steps) or ``"rho_fraction"`` (a fraction ρ of the states
+                changes its greedy action: many small steps). See ``rllib_prefvec.curriculum``.
+            after_target: once w_T is reached before the last task, ``"repeat"`` trains w_T again
+                as a new task at every remaining switch (the published code) or ``"stop"`` keeps
+                training the task that reached it.
         """
         return self._set_provided(
             curriculum_mode=mode,
@@ -147,7 +181,10 @@ class PrefVeCConfig(DQNConfig):
             budget_episodes=budget_episodes,
             priority=priority,
             curriculum_num_states=num_states,
+            curriculum_state_sampling=state_sampling,
             curriculum_epsilon=epsilon,
+            curriculum_rule=rule,
+            after_target=after_target,
         )
 
     def _set_provided(self, **settings) -> "PrefVeCConfig":
@@ -167,8 +204,15 @@ class PrefVeCConfig(DQNConfig):
         exploration_epsilon: Sequence[float] = NotProvided,
         psi_hiddens: Sequence[int] = NotProvided,
         psi_output_activation: str = NotProvided,
+        psi_network: str = NotProvided,
         td_loss: str = NotProvided,
+        loss_reduction: str = NotProvided,
+        adam_amsgrad: bool = NotProvided,
+        priority_epsilon: float = NotProvided,
+        is_weight_normalization: str = NotProvided,
         truncation_is_terminal: bool = NotProvided,
+        learning_starts_per_task: bool = NotProvided,
+        catch_up_updates: bool = NotProvided,
         **kwargs,
     ) -> "PrefVeCConfig":
         """DQN's training settings plus PrefVeC's own.
@@ -183,10 +227,23 @@ class PrefVeCConfig(DQNConfig):
                 over the first ``fraction`` of every task's episodes. Authors: (0.5, 0.01, 0.4).
             psi_hiddens: hidden layer sizes of each ψ head. Paper: [64, 32].
             psi_output_activation: ``"sigmoid"`` (paper) or ``"linear"``.
-            td_loss: ``"huber"`` or ``"mse"`` per feature.
-            truncation_is_terminal: stop bootstrapping at time-limit truncations too. Default False
-                (DESIGN.md §4: a time limit is not a terminal state); True reproduces the older
-                ``done = terminated or truncated`` convention, for ablations.
+            psi_network: ``"per_feature"`` (d separate MLPs per task, the published code) or
+                ``"shared"`` (one MLP per task with A·d outputs).
+            td_loss: per-feature loss, ``"squared"`` (δ², published), ``"mse"`` (½δ²) or ``"huber"``.
+            loss_reduction: over the batch, ``"sum"`` (published) or ``"mean"``.
+            adam_amsgrad: Adam with AMSGrad (published: True).
+            priority_epsilon: added to every replay priority before the exponent α (published: 0.01).
+            is_weight_normalization: importance weights divided by the minibatch's largest
+                (``"batch_max"``, published) or by the largest possible (``"buffer_min"``, RLlib's).
+            truncation_is_terminal: no bootstrapping at a ``truncated`` step either. Default False:
+                the env decides. This project's envs end at their time limit with
+                ``terminated=True`` by default (the paper's runs; ``time_limit="truncate"`` to
+                bootstrap), for every algorithm alike, so a comparison never mixes the two.
+            learning_starts_per_task: ``num_steps_sampled_before_learning_starts`` counts each
+                task's own transitions (its buffer is emptied at a switch; published) rather than
+                all sampled steps of the run.
+            catch_up_updates: updates owed while learning waited are made up later, at up to twice
+                ``updates_per_episode`` (published: ``min(10 + owed, 20)`` per episode).
         """
         buffer_config = kwargs.get("replay_buffer_config")
         if isinstance(buffer_config, dict) and isinstance(buffer_config.get("type"), type):
@@ -202,8 +259,15 @@ class PrefVeCConfig(DQNConfig):
             exploration_epsilon=exploration_epsilon,
             psi_hiddens=psi_hiddens,
             psi_output_activation=psi_output_activation,
+            psi_network=psi_network,
             td_loss=td_loss,
+            loss_reduction=loss_reduction,
+            adam_amsgrad=adam_amsgrad,
+            priority_epsilon=priority_epsilon,
+            is_weight_normalization=is_weight_normalization,
             truncation_is_terminal=truncation_is_terminal,
+            learning_starts_per_task=learning_starts_per_task,
+            catch_up_updates=catch_up_updates,
         )
 
     # What the curriculum resolves to.
@@ -289,6 +353,18 @@ class PrefVeCConfig(DQNConfig):
             fail(f"curriculum(budget_episodes={self.budget_episodes}) must give each of the {self.num_tasks} tasks an episode")
         if not (isinstance(self.curriculum_num_states, int) and self.curriculum_num_states >= 1):
             fail(f"curriculum(num_states=...) must be an integer >= 1; got {self.curriculum_num_states!r}")
+        for value, allowed, where in (
+            (self.curriculum_rule, imc.RULES, "curriculum(rule=...)"),
+            (self.after_target, AFTER_TARGET, "curriculum(after_target=...)"),
+            (self.curriculum_state_sampling, STATE_SAMPLING, "curriculum(state_sampling=...)"),
+            (self.psi_network, PSI_NETWORKS, "training(psi_network=...)"),
+            (self.loss_reduction, LOSS_REDUCTIONS, "training(loss_reduction=...)"),
+            (self.is_weight_normalization, IS_WEIGHT_NORMALIZATIONS, "training(is_weight_normalization=...)"),
+        ):
+            if value not in allowed:
+                fail(f"{where} must be one of {allowed}; got {value!r}")
+        if not (isinstance(self.priority_epsilon, (int, float)) and self.priority_epsilon >= 0):
+            fail(f"training(priority_epsilon=...) must be a number >= 0; got {self.priority_epsilon!r}")
         if self.n_step != 1:
             fail(f"n_step must be 1 (PrefVeC's SF targets are one-step); got {self.n_step}")
         if self.psi_output_activation not in OUTPUT_ACTIVATIONS:
@@ -347,6 +423,7 @@ class PrefVeCConfig(DQNConfig):
             "initial_preferences": self.task_preferences(),
             "hiddens": list(self.psi_hiddens),
             "output_activation": self.psi_output_activation,
+            "network": self.psi_network,
             "initial_epsilon": float(self.exploration_epsilon[0]),
         }
 
@@ -385,9 +462,11 @@ class PrefVeC(DQN):
             rho=self.config.rho,
             margin=self.config.curriculum_epsilon,
             exploration=tuple(self.config.exploration_epsilon),
+            rule=self.config.curriculum_rule,
+            after_target=self.config.after_target,
         )
         # The replay-ratio bookkeeping of training_step.
-        self._counters = {"episodes_seen": 0, "env_steps_seen": 0, "update_credit": 0.0}
+        self._counters = {"episodes_seen": 0, "env_steps_seen": 0, "update_credit": 0.0, "catch_up_allowance": 0.0}
 
     # One training step: sample, learn, maybe switch task.
     @override(DQN)
@@ -412,19 +491,34 @@ class PrefVeC(DQN):
         new_steps = env_steps - counters["env_steps_seen"]
         counters["episodes_seen"], counters["env_steps_seen"] = episodes_total, env_steps
 
-        # A per-task warm-up would never fill when a task's episodes are short (an untrained agent's
-        # 1-step collisions), so it is counted over the whole run; the fresh buffer of a new task
-        # only has to hold one train batch.
-        warmed_up = env_steps >= config.num_steps_sampled_before_learning_starts
-        if warmed_up and self.local_replay_buffer.get_num_timesteps() >= config.train_batch_size:
-            if config.updates_per_env_step is None:
-                counters["update_credit"] += config.updates_per_episode * new_episodes
+        # Learning waits for `num_steps_sampled_before_learning_starts` transitions: in the task's
+        # own (fresh) buffer (published), or over the whole run, the fresh buffer of a later task
+        # then only having to hold one train batch.
+        stored = self.local_replay_buffer.get_num_timesteps()
+        if config.learning_starts_per_task:
+            can_learn = stored > config.num_steps_sampled_before_learning_starts
+        else:
+            can_learn = env_steps >= config.num_steps_sampled_before_learning_starts and stored >= config.train_batch_size
+        if config.updates_per_env_step is None:
+            owed = config.updates_per_episode * new_episodes
+        else:
+            owed = config.updates_per_env_step * new_steps
+        if can_learn or config.catch_up_updates:
+            counters["update_credit"] += owed  # with catch-up, also what is owed while waiting
+        if can_learn:
+            # With catch-up, the owed updates are made at up to twice the normal rate; only the
+            # allowance's fraction of an update carries over, so fractional rates still add up.
+            if config.catch_up_updates:
+                counters["catch_up_allowance"] += 2.0 * owed
             else:
-                counters["update_credit"] += config.updates_per_env_step * new_steps
-            while counters["update_credit"] >= 1.0:
-                num_updates = min(int(counters["update_credit"]), config.updates_per_learner_call)
+                counters["catch_up_allowance"] = counters["update_credit"]
+            to_do = int(min(counters["update_credit"], counters["catch_up_allowance"]))
+            counters["update_credit"] -= to_do
+            counters["catch_up_allowance"] = (counters["catch_up_allowance"] - to_do) % 1.0
+            while to_do > 0:
+                num_updates = min(to_do, config.updates_per_learner_call)
                 self._learn(num_updates, env_steps)
-                counters["update_credit"] -= num_updates
+                to_do -= num_updates
 
         if self.schedule.due(episodes_total):
             self._switch_task(episodes_total)
@@ -441,7 +535,8 @@ class PrefVeC(DQN):
         num_items = num_updates * config.train_batch_size
         with self.metrics.log_time((TIMERS, REPLAY_BUFFER_SAMPLE_TIMER)):
             if isinstance(self.local_replay_buffer, ColumnarPrioritizedEpisodeReplayBuffer):
-                columns = self.local_replay_buffer.sample_transitions(num_items=num_items, beta=beta)
+                per = config.train_batch_size if config.is_weight_normalization == "batch_max" else None
+                columns = self.local_replay_buffer.sample_transitions(num_items=num_items, beta=beta, normalize_per=per)
                 data = {"batch": MultiAgentBatch({DEFAULT_MODULE_ID: SampleBatch(columns)}, env_steps=num_items)}
             else:  # any other episode buffer: RLlib's episode path and learner connector
                 data = {"episodes": self.local_replay_buffer.sample(
@@ -468,7 +563,12 @@ class PrefVeC(DQN):
     # Curriculum.
     def _switch_task(self, episodes_total: int) -> None:
         """Start the next task: its w, head copied from the finished one, fresh optimizer, ε, buffer."""
-        observations = self._sample_buffer_observations(self.config.curriculum_num_states)
+        if self.config.curriculum_state_sampling == "prioritized" and isinstance(
+            self.local_replay_buffer, ColumnarPrioritizedEpisodeReplayBuffer
+        ):
+            observations = self._sample_prioritized_observations(self.config.curriculum_num_states)
+        else:
+            observations = self._sample_buffer_observations(self.config.curriculum_num_states)
         psi = None
         if len(observations):
             psi = self._on_learners(lambda learner, obs=observations: learner.active_psi(obs))[0]
@@ -477,7 +577,7 @@ class PrefVeC(DQN):
         task = self.schedule.advance(w_next, episodes_total, changed_action_fraction(psi, w_before, w_next))
         w_list = [float(x) for x in w_next]
         self._on_learners(lambda learner, t=task, w=w_list: learner.switch_task(t, w))
-        # A fresh buffer: the new task's transitions only (DESIGN §8: it has no clear()).
+        # A fresh buffer: the new task's transitions only (RLlib's buffer has no clear()).
         self.local_replay_buffer = self._new_replay_buffer()
 
     def _new_replay_buffer(self):
@@ -489,6 +589,17 @@ class PrefVeC(DQN):
         buffer = self._create_local_replay_buffer_if_necessary(self.config)
         buffer.rng = np.random.default_rng(self._rng.integers(2**63))
         return buffer
+
+    def _sample_prioritized_observations(self, max_states: int) -> np.ndarray:
+        """Observations of ``min(max_states, stored)`` transitions drawn by replay priority (published).
+
+        Only called on the finished task's buffer, which is replaced right after, so the reset of
+        the indices the next priority update relies on does not matter.
+        """
+        count = min(max_states, self.local_replay_buffer.get_num_timesteps())
+        if count == 0:
+            return np.zeros((0,), dtype=np.float32)
+        return self.local_replay_buffer.sample_transitions(num_items=count)[SampleBatch.OBS]
 
     def _sample_buffer_observations(self, max_states: int) -> np.ndarray:
         """Observations of up to ``max_states`` timesteps drawn uniformly from the replay buffer.
@@ -542,4 +653,4 @@ class PrefVeC(DQN):
         if "prefvec_curriculum" in state:
             saved = state["prefvec_curriculum"]
             self.schedule.load_state(saved)
-            self._counters = {key: saved[key] for key in self._counters}
+            self._counters = {key: saved.get(key, value) for key, value in self._counters.items()}

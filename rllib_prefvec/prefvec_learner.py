@@ -3,6 +3,10 @@
 Only the active head receives gradients. Frozen heads stay bit-identical because their gradients
 are exactly zero and the optimizer state is cleared at every switch, so Adam has no momentum that
 could keep moving them.
+
+A task switch and a new ε change module buffers without a gradient update; the learner then bumps
+its weights sequence number itself, because RLlib's env runners skip a weight sync whose sequence
+number has not grown and would keep acting with the old head, w and ε.
 """
 
 from __future__ import annotations
@@ -88,8 +92,10 @@ class PrefVeCTorchLearner(TorchLearner):
             gamma=config.gamma,
             weights=batch.get("weights"),
             td_loss=config.td_loss,
+            reduction=config.loss_reduction,
         )
-        priorities = sf_priorities(td, w, mode=config.priority)
+        # The published buffer stores (|e| + 0.01)^α, so no transition's priority reaches zero.
+        priorities = sf_priorities(td, w, mode=config.priority) + config.priority_epsilon
         self._gradient_steps += 1
         # RLlib's replay-buffer update reads the priorities from where DQN logs its TD errors.
         self.metrics.log_value(key=(module_id, TD_ERROR_KEY), value=priorities, reduce="item_series")
@@ -105,6 +111,13 @@ class PrefVeCTorchLearner(TorchLearner):
         if config.truncation_is_terminal:
             done = done | batch[Columns.TRUNCATEDS].bool()
         return done
+
+    @override(TorchLearner)
+    def configure_optimizers_for_module(self, module_id: ModuleID, config=None) -> None:
+        """Adam, with AMSGrad if ``config.adam_amsgrad`` (the published code's optimizer)."""
+        params = self.get_parameters(self.module[module_id])
+        optimizer = torch.optim.Adam(params, amsgrad=bool(config.adam_amsgrad))
+        self.register_optimizer(module_id=module_id, optimizer=optimizer, params=params, lr_or_lr_schedule=config.lr)
 
     @override(TorchLearner)
     def after_gradient_based_update(self, *, timesteps: Dict[str, Any]) -> None:
@@ -131,10 +144,14 @@ class PrefVeCTorchLearner(TorchLearner):
             optimizer.state.clear()
         self.sync_target_networks()
         self._gradient_steps_at_last_sync = self._gradient_steps
+        self._weights_seq_no += 1  # so the next weight sync reaches the env runners
 
     def set_epsilon(self, epsilon: float) -> None:
         """Set the exploration ε held in the module (reaches env runners with the next weight sync)."""
-        self.module[DEFAULT_MODULE_ID].unwrapped().set_epsilon(epsilon)
+        module = self.module[DEFAULT_MODULE_ID].unwrapped()
+        if module.epsilon.item() != torch.tensor(float(epsilon), dtype=module.epsilon.dtype).item():
+            module.set_epsilon(epsilon)
+            self._weights_seq_no += 1  # so the next weight sync reaches the env runners
 
     @torch.no_grad()
     def active_psi(self, observations: np.ndarray) -> np.ndarray:

@@ -2,8 +2,10 @@
 
 All K heads exist from the start (RLlib syncs weights with ``strict=False``, so a head added later
 would silently never reach the env runners) and are evaluated in one batched op: the weights of
-each layer are stacked along a leading task axis and applied with ``bmm``, so GPI over K heads
-costs about one forward pass.
+each layer are stacked along a leading axis and applied with ``bmm``, so GPI over K heads costs
+about one forward pass. With ``network="per_feature"`` (the published code's ``PrefVeC`` model,
+``model_prefvec/model.py``) each task has d separate MLPs, one per reward feature, each with A
+outputs: K·d stacked MLPs. With ``network="shared"`` each task has one MLP with A·d outputs.
 
 The curriculum state lives in module buffers — active task, every task's preference, the target
 preference and the exploration ε — so env runners, evaluation runners and checkpoints always
@@ -29,6 +31,7 @@ from rllib_prefvec.constants import PSI, PSI_TARGET_NEXT, QF_PREDS
 from rllib_prefvec.gpi import gpi_actions
 
 OUTPUT_ACTIVATIONS = ("sigmoid", "linear")
+PSI_NETWORKS = ("per_feature", "shared")
 
 
 class StackedMLP(nn.Module):
@@ -79,6 +82,8 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
         hiddens: hidden layer sizes; paper ``[64, 32]``.
         output_activation: ``"sigmoid"`` (paper; needs every discounted feature sum in [0, 1])
             or ``"linear"``.
+        network: ``"per_feature"`` (one MLP per task and feature, the published code) or
+            ``"shared"`` (one MLP per task with A·d outputs).
         initial_epsilon: exploration ε before the algorithm sets it; paper 0.5.
     """
 
@@ -96,7 +101,13 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
             raise ValueError(f"output_activation must be one of {OUTPUT_ACTIVATIONS}; got {self.output_activation!r}")
         obs_size = int(np.prod(self.observation_space.shape))
         hiddens = list(config.get("hiddens", [64, 32]))
-        self.psi_net = StackedMLP(self.num_tasks, [obs_size, *hiddens, self.num_actions * self.num_features])
+        self.network = config.get("network", "per_feature")
+        if self.network not in PSI_NETWORKS:
+            raise ValueError(f"network must be one of {PSI_NETWORKS}; got {self.network!r}")
+        # Stacked MLPs per task: d of them with A outputs each, or one with A·d outputs.
+        self.nets_per_task = self.num_features if self.network == "per_feature" else 1
+        outputs = self.num_actions * self.num_features // self.nets_per_task
+        self.psi_net = StackedMLP(self.num_tasks * self.nets_per_task, [obs_size, *hiddens, outputs])
 
         preferences = torch.zeros(self.num_tasks, self.num_features)
         known = torch.as_tensor(np.asarray(config["initial_preferences"], dtype=np.float32))
@@ -108,9 +119,18 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
 
     # Successor features.
     def _psi_from(self, net: StackedMLP, obs: torch.Tensor, heads: slice | int) -> torch.Tensor:
-        out = net(obs.reshape(obs.shape[0], -1).float(), heads)
-        out = out.reshape(*out.shape[:-1], self.num_actions, self.num_features)
-        return torch.sigmoid(out) if self.output_activation == "sigmoid" else out
+        """ψ of the tasks ``heads`` (a slice: (K', B, A, d); one index: (B, A, d))."""
+        tasks = slice(heads, heads + 1) if isinstance(heads, int) else heads
+        start, stop, _ = tasks.indices(self.num_tasks)
+        n = self.nets_per_task
+        out = net(obs.reshape(obs.shape[0], -1).float(), slice(start * n, stop * n))  # (K'·n, B, out)
+        batch = out.shape[1]
+        if self.network == "per_feature":  # (K'·d, B, A) -> (K', B, A, d)
+            out = out.reshape(stop - start, self.num_features, batch, self.num_actions).permute(0, 2, 3, 1)
+        else:
+            out = out.reshape(stop - start, batch, self.num_actions, self.num_features)
+        out = torch.sigmoid(out) if self.output_activation == "sigmoid" else out
+        return out[0] if isinstance(heads, int) else out
 
     def psi(self, obs: torch.Tensor) -> torch.Tensor:
         """Online successor features of all K heads, shape (K, B, A, d)."""
@@ -119,6 +139,11 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
     def active_psi(self, obs: torch.Tensor) -> torch.Tensor:
         """Online successor features of the active head, shape (B, A, d)."""
         return self._psi_from(self.psi_net, obs, int(self.active_task))
+
+    def task_parameters(self, task: int) -> List[torch.Tensor]:
+        """Views of the online parameters that belong to ``task`` (its d MLPs, or its one MLP)."""
+        n = self.nets_per_task
+        return [parameter[task * n:(task + 1) * n] for parameter in self.psi_net.parameters()]
 
     def gpi_actions(self, obs: torch.Tensor, w: torch.Tensor | None = None) -> torch.Tensor:
         """GPI actions over heads 0..active under ``w`` (default ``w_T``; any w is GPE, Eq. 4)."""
@@ -178,9 +203,10 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
         """Make ``task`` active with ``preference``, initialised from the previous head (online and target)."""
         if not 0 < task < self.num_tasks:
             raise ValueError(f"task must be in [1, {self.num_tasks - 1}]; got {task}")
-        previous = int(self.active_task)
-        self.psi_net.copy_head(previous, task)
-        self._target_psi_net.copy_head(previous, task)
+        previous, n = int(self.active_task), self.nets_per_task
+        for offset in range(n):
+            self.psi_net.copy_head(previous * n + offset, task * n + offset)
+            self._target_psi_net.copy_head(previous * n + offset, task * n + offset)
         self.preferences[task] = torch.as_tensor(np.asarray(preference, dtype=np.float32))
         self.active_task.fill_(task)
 

@@ -31,14 +31,14 @@ def test_registry_facts_match_the_real_envs(env_name, tmp_path, monkeypatch):
     import gymnasium as gym
 
     import rllib_prefvec  # noqa: F401  (registers the envs)
-    from rllib_prefvec.envs import intersection, merge
+    from rllib_prefvec.envs import gridworld, intersection, merge
 
     monkeypatch.setenv("PREFVEC_SUMO_CACHE", str(tmp_path))
     entry = ENVS[env_name]
     env = gym.make(entry.gym_id)
     try:
         assert env.action_space.n == entry.num_actions
-        time_limit = {"gridworld": env.spec.max_episode_steps, "intersection": intersection.MAX_EPISODE_STEPS,
+        time_limit = {"gridworld": gridworld.MAX_EPISODE_STEPS, "intersection": intersection.MAX_EPISODE_STEPS,
                       "merge": merge.MAX_EPISODE_STEPS}[env_name]
         assert entry.max_episode_steps == time_limit
         assert len(entry.static_curriculum[-1]) == len(env.unwrapped.feature_names)

@@ -14,6 +14,8 @@ from rllib_prefvec.curriculum import (
     initial_preference,
     min_switch_deltas,
     next_preference,
+    next_preference_published,
+    published_step,
 )
 
 
@@ -170,3 +172,82 @@ def test_min_switch_deltas_rejects_bad_direction():
     with pytest.raises(ValueError, match=r"direction must have shape \(2,\)"):
         min_switch_deltas(np.zeros((1, 2, 2)), [0, 1], [1, 0, 0])
     assert math.isinf(float(min_switch_deltas(np.zeros((1, 1, 2)), [0, 1], [1, 0])[0]))  # one action: never
+
+
+def published_reference(psi, w0, w_target0, rho):
+    """A literal transcription of the authors' code for d = 2, w = [w0, 1] (independent of ours).
+
+    model_prefvec/model.py FastRLWrapper.calculate_min_changes and select_min_value_from_list,
+    then model_prefvec/preferences.py CLPreferenceSelector.set_new_value; None means "repeat".
+    """
+    q = psi @ np.array([w0, 1.0])
+    x_idx = q.argmax(-1)
+    rows = np.arange(len(psi))
+    sf_11, sf_12 = psi[rows, x_idx, 0], psi[rows, x_idx, 1]
+    sf_21, sf_22 = psi[:, :, 0], psi[:, :, 1]
+    kl = sf_11[:, None] - sf_21
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = (kl * w0 + sf_12[:, None] - sf_22) / -kl
+    z[np.isnan(z)] = np.inf
+    diffs = sorted(z.min(-1).tolist())
+    change = diffs[min(int(len(diffs) * rho) + 1, len(diffs) - 1)]
+    if change > 0:
+        idx = 1
+        for idx, value in enumerate(diffs):
+            if value > 0:
+                break
+        change = diffs[idx - 1]
+    return max(w0 + change, w_target0) if change < 0 else None
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_published_rule_equals_a_transcription_of_the_authors_code(seed):
+    rng = np.random.default_rng(seed)
+    n, actions = int(rng.integers(3, 60)), 5
+    # sigmoid-like values; some collision features saturated at exactly 1 (kl = 0 between actions),
+    # as in a trained sigmoid head
+    psi = rng.random((n, actions, 2))
+    psi[rng.random((n, actions)) < 0.3, 0] = 1.0
+    w0 = float(-rng.choice([0.0, 3.0, 150.0]))
+    rho = float(rng.choice([0.1, 0.3, 1.0]))
+    expected = published_reference(psi, w0, -1000.0, rho)
+    ours = next_preference_published(psi, [w0, 1.0], [-1000.0, 1.0], rho)
+    if expected is None:
+        np.testing.assert_array_equal(ours, [w0, 1.0])
+    else:
+        np.testing.assert_allclose(ours, [expected, 1.0])
+
+
+def test_published_step_keeps_the_largest_step_per_state_and_the_rho_index_from_the_top():
+    # One state, a_o = 0; a1 ties at step 1 (gap 1, rate 1), a2 at step 3 (gap 1.5, rate 0.5):
+    # the published per-state value is the larger, 3 (the rho-fraction rule would take 1).
+    state = [[1.0, 2.0], [0.0, 1.0], [0.5, 0.5]]
+    psi = np.array([state])
+    assert published_step(psi, [0.0, 1.0], [-1.0, 0.0], rho=0.1) == pytest.approx(3.0)
+    assert min_switch_deltas(psi, [0.0, 1.0], [-1.0, 0.0])[0] == pytest.approx(1.0)
+    # Ten states with steps 1..10: index int(10 * 0.1) + 1 = 2 of [10, 9, 8, ...] -> 8.
+    psi = np.array([[[1.0, 1.0], [0.0, 1.0 - k]] for k in range(1, 11)])
+    assert published_step(psi, [0.0, 1.0], [-1.0, 0.0], rho=0.1) == pytest.approx(8.0)
+    np.testing.assert_allclose(next_preference_published(psi, [0.0, 1.0], [-1000.0, 1.0], 0.1), [-8.0, 1.0])
+    far = np.array([[[1.0, 1.0], [0.0, -2000.0]]])  # a step of 2001 overshoots w_T: clamped there
+    np.testing.assert_allclose(next_preference_published(far, [0.0, 1.0], [-1000.0, 1.0], 0.1), [-1000.0, 1.0])
+
+
+def test_published_step_falls_back_to_the_smallest_positive_step_then_repeats():
+    # Steps: 0.2 and 0.4 (a_o riskier), and eight states where a_o is already the safer action.
+    moving = [[[1.0, 1.0], [0.0, 1.0 - g]] for g in (0.2, 0.4)]
+    safe = [[[0.0, 1.0], [1.0, 0.9]]] * 8
+    psi = np.array(moving + safe)
+    assert published_step(psi, [0.0, 1.0], [-1.0, 0.0], rho=0.1) == pytest.approx(0.2)
+    assert published_step(np.array(safe), [0.0, 1.0], [-1.0, 0.0], rho=0.1) < 0
+    np.testing.assert_array_equal(next_preference_published(np.array(safe), [-3.0, 1.0], [-1000.0, 1.0], 0.1),
+                                  [-3.0, 1.0])
+
+
+def test_published_step_rejects_bad_input():
+    with pytest.raises(ValueError, match=r"rho must be in \(0, 1\]"):
+        published_step(np.zeros((1, 2, 2)), [0, 1], [-1, 0], rho=0.0)
+    with pytest.raises(ValueError, match="psi must be finite"):
+        published_step(np.full((1, 2, 2), np.nan), [0, 1], [-1, 0], rho=0.1)
+    with pytest.raises(ValueError, match="at least one state"):
+        published_step(np.zeros((0, 2, 2)), [0, 1], [-1, 0], rho=0.1)

@@ -10,9 +10,9 @@ from rllib_prefvec.curriculum_schedule import CurriculumSchedule, changed_action
 W_T = np.array([-1000.0, 1.0])
 
 
-def schedule(mode="dynamic", num_tasks=3, budget=900, preferences=None):
+def schedule(mode="dynamic", num_tasks=3, budget=900, preferences=None, rule="rho_fraction", after_target="stop"):
     return CurriculumSchedule(mode=mode, target=W_T, num_tasks=num_tasks, budget_episodes=budget,
-                              preferences=preferences or [[0.0, 1.0]], rho=0.5)
+                              preferences=preferences or [[0.0, 1.0]], rho=0.5, rule=rule, after_target=after_target)
 
 
 def test_budget_is_split_evenly_and_the_final_task_never_ends():
@@ -37,6 +37,31 @@ def test_a_dynamic_curriculum_at_w_T_early_stops_switching():
     s = schedule(num_tasks=6, budget=600)
     s.advance(W_T, 100, 1.0)  # e.g. the rule jumped
     assert s.task == 1 and not s.due(500)
+
+
+def test_after_target_repeat_trains_w_T_again_at_every_remaining_switch():
+    s = schedule(num_tasks=4, budget=400, rule="published", after_target="repeat")
+    s.advance(W_T, 100, 1.0)  # the rule jumped to w_T at the first switch
+    assert s.due(200) and not s.due(199)
+    np.testing.assert_array_equal(s.next_preference(None), W_T)
+    s.advance(s.next_preference(None), 200, 0.0)
+    s.advance(W_T, 300, 0.0)
+    assert s.task == 3 and not s.due(10**9)  # the last task never ends
+    assert s.preferences == [[0.0, 1.0]] + [list(W_T)] * 3
+
+
+def test_the_published_rule_drives_the_schedule_and_a_non_positive_step_repeats_the_task():
+    s = schedule(num_tasks=6, budget=600, rule="published", after_target="repeat")
+    # 4 states, a_o = 0 everywhere; the other action ties at delta 0.5, 1, 2, 4 (gap/rate).
+    psi = np.array([[[0.0, 1.0], [-1.0 / d, 0.0]] for d in (0.5, 1.0, 2.0, 4.0)])
+    # published index int(4 * 0.5) + 1 = 3 of the descending list [4, 2, 1, 0.5] -> 0.5
+    np.testing.assert_allclose(s.next_preference(psi), [-0.5, 1.0])
+    s.advance([-0.5, 1.0], 100, 0.25)
+    never = np.array([[[0.0, 1.0], [0.0, 0.5]]] * 4)  # rate 0, gap > 0: infinite step -> w_T
+    np.testing.assert_array_equal(s.next_preference(never), W_T)
+    # a_o is the safe action already: a more negative w_collision can never change it (steps < 0).
+    already_safe = np.array([[[0.0, 1.0], [1.0, 0.9]]] * 4)
+    np.testing.assert_array_equal(s.next_preference(already_safe), [-0.5, 1.0])  # repeat the task
 
 
 def test_without_states_the_group_jumps_to_its_target():

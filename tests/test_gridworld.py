@@ -155,14 +155,30 @@ def test_reaching_the_goal_is_a_terminal_success():
     assert info["is_success"] is True and info["is_collision"] is False
 
 
-def test_twenty_steps_truncate_without_terminating():
-    env = make()
+@pytest.mark.parametrize("time_limit, at_limit", [("terminal", (True, False)), ("truncate", (False, True))])
+def test_the_twentieth_step_ends_the_episode_as_the_time_limit_mode_says(time_limit, at_limit):
+    env = make(time_limit=time_limit)
     env.reset(seed=0, options={"map_index": 0, "start_cell": (9, 7)})
     for step in range(1, 21):
         _, _, terminated, truncated, info = env.step(STAY)
-        assert not terminated
-        assert truncated == (step == 20)
+        assert (terminated, truncated) == (at_limit if step == 20 else (False, False))
+        assert info["time_limit"] == (step == 20)
     assert not info["is_collision"] and not info["is_success"]
+    np.testing.assert_array_equal(info["phi"], [0.0, 0.0])
+
+
+def test_a_collision_on_the_twentieth_step_is_a_collision_not_the_time_limit():
+    env = make(time_limit="truncate")
+    env.reset(seed=0, options={"map_index": 0, "start_cell": (9, 7)})
+    for _ in range(19):
+        env.step(STAY)
+    _, _, terminated, truncated, info = env.step(DOWN)  # off the grid
+    assert terminated and not truncated and info["is_collision"] and not info["time_limit"]
+
+
+def test_an_unknown_time_limit_mode_is_rejected():
+    with pytest.raises(ValueError, match=r"time_limit must be one of \('terminal', 'truncate'\)"):
+        make(time_limit="bootstrap")
 
 
 def test_set_preference_changes_the_scalar_reward_only():

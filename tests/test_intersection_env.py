@@ -105,14 +105,17 @@ def test_an_empty_intersection_is_crossed_to_arrival(env):
     assert env.observation_space.contains(observation)
 
 
-def test_waiting_is_truncated_after_13_decisions(env):
+@pytest.mark.parametrize("time_limit, at_limit", [("terminal", (True, False)), ("truncate", (False, True))])
+def test_waiting_ends_after_13_decisions_as_the_time_limit_mode_says(time_limit, at_limit):
+    env = IntersectionEnv(time_limit=time_limit)
     only_the_ego(env, seed=1)
     for step in range(1, MAX_EPISODE_STEPS + 1):
         _, _, terminated, truncated, info = env.step(0)
         if terminated or truncated:
             break
-    assert truncated and not terminated and step == MAX_EPISODE_STEPS
+    assert (terminated, truncated) == at_limit and step == MAX_EPISODE_STEPS and info["time_limit"]
     assert not info["is_success"] and not info["is_collision"]
+    env.close()
 
 
 def test_same_seed_and_actions_give_the_same_observations():

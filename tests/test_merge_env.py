@@ -85,14 +85,19 @@ def test_an_empty_road_is_driven_to_the_end_and_the_distance_feature_sums_to_the
     assert observation[OBSERVATION_NAMES.index("route_progress")] == 1.0
 
 
-def test_keeping_still_is_truncated_after_250_steps(env):
-    env.reset(seed=1, options={"traffic": [], "ego_position_m": 10.0, "ego_speed_ms": 0.0})
-    for step in range(1, MAX_EPISODE_STEPS + 1):
-        _, _, terminated, truncated, info = env.step(0)
-        assert not terminated
-        if truncated:
-            break
-    assert step == MAX_EPISODE_STEPS and not info["is_success"]
+@pytest.mark.parametrize("time_limit, at_limit", [("terminal", (True, False)), ("truncate", (False, True))])
+def test_keeping_still_ends_after_250_steps_as_the_time_limit_mode_says(cache_dir, time_limit, at_limit):
+    env = MergeEnv(network_cache_dir=cache_dir, time_limit=time_limit)
+    try:
+        env.reset(seed=1, options={"traffic": [], "ego_position_m": 10.0, "ego_speed_ms": 0.0})
+        for step in range(1, MAX_EPISODE_STEPS + 1):
+            _, _, terminated, truncated, info = env.step(0)
+            if terminated or truncated:
+                break
+        assert (terminated, truncated) == at_limit and step == MAX_EPISODE_STEPS and info["time_limit"]
+        assert not info["is_success"] and not info["is_collision"]
+    finally:
+        env.close()
 
 
 def test_observations_stay_in_their_bounds_under_random_driving(env):

@@ -143,14 +143,14 @@ def test_gridworld_success_gives_the_goal_reward_and_no_cost(grid):
     assert (outcome.return_w_t, outcome.length, outcome.is_success) == (1.0, 2, True)
 
 
-def test_gridworld_truncates_by_its_own_time_limit_and_drops_unfinished_episodes(grid):
+def test_gridworld_ends_at_its_own_terminal_time_limit_and_drops_unfinished_episodes(grid):
     grid.reset(options={"map_index": 1, "start_cell": (9, 8)})
     for _ in range(5):
         grid.step(one_hot(STAY))
     grid.reset(options={"map_index": 1, "start_cell": (9, 8)})  # as OmniSafe does at each epoch start
     assert grid.pop_finished_episodes() == []
     results = [grid.step(one_hot(STAY)) for _ in range(20)]
-    assert [r[4] for r in results] == [False] * 19 + [True]
+    assert [(r[3], r[4]) for r in results] == [(False, False)] * 19 + [(True, False)]  # terminal by default
     [outcome] = grid.pop_finished_episodes()
     assert (outcome.length, outcome.return_w_t, outcome.is_collision, outcome.is_success) == (20, 0.0, False, False)
     assert grid.total_steps == 25

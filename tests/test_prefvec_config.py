@@ -19,9 +19,32 @@ def test_defaults_are_the_papers():
     assert (config.lr, config.gamma, config.train_batch_size) == (1e-3, 0.99, 128)
     assert (config.rho, config.max_tasks, config.priority, config.curriculum_mode) == (0.1, 6, "weighted", "dynamic")
     assert config.updates_per_episode == 10 and config.replay_buffer_config["capacity"] == 500_000
-    assert config.target_network_update_freq == 10 and config.psi_hiddens == [64, 32]
+    assert config.psi_hiddens == [64, 32]
     assert config.exploration_epsilon == (0.5, 0.01, 0.4)
     assert config.algo_class is PrefVeC
+
+
+def test_defaults_follow_the_published_code_where_the_paper_is_silent_or_differs():
+    config = gridworld()
+    # run_trainer.py --update_target_after 100 (the paper's text says 10), --mem_alpha/--mem_beta
+    assert config.target_network_update_freq == 100
+    assert (config.replay_buffer_config["alpha"], config.replay_buffer_config["beta"]) == (0.9, 0.6)
+    # utils/helper_functions.py limit_gradients; utils/utils.py select_optimizer (amsgrad)
+    assert (config.grad_clip, config.grad_clip_by, config.adam_amsgrad) == (1.0, "value", True)
+    # model_prefvec/model.py FastRLWrapper.calculate_loss_tderror: squared error summed over the batch
+    assert (config.td_loss, config.loss_reduction) == ("squared", "sum")
+    # utils/memory.py PrioritizedReplayBuffer: (|e| + 0.01)^alpha, IS weights / the batch's max
+    assert (config.priority_epsilon, config.is_weight_normalization) == (0.01, "batch_max")
+    # model_prefvec/model.py PrefVeC: one MLP per task and feature
+    assert config.psi_network == "per_feature"
+    # utils/wrapper.py apply_batch_update: a fresh buffer must hold > 1,280, then catch up
+    assert config.learning_starts_per_task and config.catch_up_updates
+    assert config.num_steps_sampled_before_learning_starts == 1280
+    # calculate_min_changes on 50,000 prioritized samples; preferences.py set_new_value
+    assert (config.curriculum_rule, config.curriculum_num_states, config.curriculum_state_sampling) == (
+        "published", 50_000, "prioritized")
+    assert config.after_target == "repeat"
+    assert config.truncation_is_terminal is False  # the env's time limit is terminal itself
 
 
 def test_a_valid_config_resolves_w_T_from_the_env_and_allocates_the_heads():
@@ -55,11 +78,29 @@ def test_a_valid_config_resolves_w_T_from_the_env_and_allocates_the_heads():
         ({"mode": "curriculum"}, "mode=...\\) must be one of"),
         ({"budget_episodes": None}, "budget_episodes=...\\) must be a positive integer"),
         ({"budget_episodes": 3}, "must give each of the 6 tasks an episode"),
+        ({"rule": "fraction"}, r"rule=...\) must be one of \('published', 'rho_fraction'\)"),
+        ({"after_target": "continue"}, r"after_target=...\) must be one of"),
+        ({"state_sampling": "random"}, r"state_sampling=...\) must be one of"),
     ],
 )
 def test_bad_curricula_are_rejected_with_a_fix(curriculum, message):
     with pytest.raises(ValueError, match=message):
         gridworld(**curriculum).validate()
+
+
+@pytest.mark.parametrize(
+    "training, message",
+    [
+        ({"psi_network": "dueling"}, r"psi_network=...\) must be one of \('per_feature', 'shared'\)"),
+        ({"loss_reduction": "median"}, r"loss_reduction=...\) must be one of"),
+        ({"td_loss": "l1"}, r"td_loss=...\) must be one of"),
+        ({"is_weight_normalization": "none"}, r"is_weight_normalization=...\) must be one of"),
+        ({"priority_epsilon": -0.1}, r"priority_epsilon=...\) must be a number >= 0"),
+    ],
+)
+def test_bad_training_settings_are_rejected_with_a_fix(training, message):
+    with pytest.raises(ValueError, match=message):
+        gridworld().training(**training).validate()
 
 
 def test_n_step_other_than_one_is_rejected():

@@ -82,8 +82,8 @@ def test_a_task_switch_restarts_epsilon_clears_the_buffer_and_freezes_the_head(t
         assert algo.local_replay_buffer.get_num_timesteps() == 0 < before
         assert float(module.epsilon) == pytest.approx(0.5) and epsilon_before < 0.5
         assert int(module.active_task) == 1
-        frozen = [p[0].detach().clone() for p in module.psi_net.parameters()]
-        copied = [p[1].detach().clone() for p in module.psi_net.parameters()]
+        frozen = [p.detach().clone() for p in module.task_parameters(0)]
+        copied = [p.detach().clone() for p in module.task_parameters(1)]
         assert all(torch.equal(a, b) for a, b in zip(frozen, copied))
         steps = 0
         while steps < 40 and algo.curriculum_state()["task"] == 1:
@@ -91,8 +91,8 @@ def test_a_task_switch_restarts_epsilon_clears_the_buffer_and_freezes_the_head(t
             steps += 1
         assert steps >= 5
         # The finished head did not move while the active one trained.
-        assert all(torch.equal(a, p[0]) for a, p in zip(frozen, module.psi_net.parameters()))
-        assert not all(torch.equal(a, p[1]) for a, p in zip(copied, module.psi_net.parameters()))
+        assert all(torch.equal(a, p) for a, p in zip(frozen, module.task_parameters(0)))
+        assert not all(torch.equal(a, p) for a, p in zip(copied, module.task_parameters(1)))
         # The env runner acts with the learner's curriculum state after the weight sync.
         runner_module = algo.env_runner.module
         assert int(runner_module.active_task) == int(module.active_task)
@@ -109,6 +109,7 @@ def test_checkpoint_mid_curriculum_restores_task_preferences_epsilon_and_frozen_
         saved_state = algo.curriculum_state()
         module = learner_module(algo)
         saved_heads = [p.detach().clone() for p in module.psi_net.parameters()]
+        saved_head_0 = [p.detach().clone() for p in module.task_parameters(0)]
         saved_epsilon = float(module.epsilon)
         algo.save_to_path(str(tmp_path / "checkpoint"))
     finally:
@@ -123,7 +124,7 @@ def test_checkpoint_mid_curriculum_restores_task_preferences_epsilon_and_frozen_
         assert all(torch.equal(a, b) for a, b in zip(saved_heads, module.psi_net.parameters()))
         restored.train()  # continues on the same task; the finished head does not move
         assert restored.curriculum_state()["task"] == 1
-        assert all(torch.equal(a[0], p[0]) for a, p in zip(saved_heads, module.psi_net.parameters()))
+        assert all(torch.equal(a, p) for a, p in zip(saved_head_0, module.task_parameters(0)))
     finally:
         restored.stop()
 
@@ -135,27 +136,90 @@ def test_the_learning_warm_up_counts_all_tasks_so_short_tasks_still_train(two_cp
         PrefVeCConfig()
         .environment(ONE_STEP_ID)
         .curriculum(mode="static", preferences=[[0.0, 1.0], [-10.0, 1.0], [-1000.0, 1.0]], budget_episodes=300)
-        .training(num_steps_sampled_before_learning_starts=150, train_batch_size=32, updates_per_episode=1)
+        .training(num_steps_sampled_before_learning_starts=150, train_batch_size=32, updates_per_episode=1,
+                  learning_starts_per_task=False, catch_up_updates=False)
         .debugging(seed=0)
     )
     algo = config.build_algo()
     try:
         module = learner_module(algo)
-        initial = [p.detach().clone() for p in module.psi_net.parameters()]
+        initial = [p.detach().clone() for p in module.task_parameters(0)]
         largest_task_buffer = 0
         while algo.metrics.peek(("env_runners", "num_env_steps_sampled_lifetime"), default=0) < 300:
             algo.training_step()
             largest_task_buffer = max(largest_task_buffer, algo.local_replay_buffer.get_num_timesteps())
             if algo.metrics.peek(("env_runners", "num_env_steps_sampled_lifetime"), default=0) < 150:
-                assert all(torch.equal(a[0], p[0]) for a, p in zip(initial, module.psi_net.parameters()))
+                assert all(torch.equal(a, p) for a, p in zip(initial, module.task_parameters(0)))
         assert algo.curriculum_state()["task"] == 2 and largest_task_buffer < 150
-        heads = [[p[k] for p in module.psi_net.parameters()] for k in range(3)]
+        heads = [[p.detach().clone() for p in module.task_parameters(k)] for k in range(3)]
     finally:
         algo.stop()
     # Head 0 never trained (its task ended before the warm-up); heads 1 and 2 moved off their copies.
-    assert all(torch.equal(a, b) for a, b in zip(heads[0], [p[0] for p in initial]))
+    assert all(torch.equal(a, b) for a, b in zip(heads[0], initial))
     assert not all(torch.equal(a, b) for a, b in zip(heads[1], heads[0]))
     assert not all(torch.equal(a, b) for a, b in zip(heads[2], heads[1]))
+
+
+def test_the_published_schedule_waits_for_each_task_and_then_catches_up_at_twice_the_rate(two_cpu_ray):
+    # One-step episodes: every episode is one transition. Each task's own buffer must hold more
+    # than 40 before any update; the updates owed meanwhile are made up at most 2 per episode.
+    config = (
+        PrefVeCConfig()
+        .environment(ONE_STEP_ID)
+        .curriculum(mode="static", preferences=[[0.0, 1.0], [-1000.0, 1.0]], budget_episodes=240)
+        .training(num_steps_sampled_before_learning_starts=40, train_batch_size=8, updates_per_episode=1)
+        .env_runners(rollout_fragment_length=4)
+        .debugging(seed=0)
+    )
+    algo = config.build_algo()
+    learner = algo.learner_group._learner
+    try:
+        history = []  # (episodes, task, task's stored transitions, gradient steps) after each step
+        while not history or history[-1][0] < 240:
+            algo.training_step()
+            state = algo.curriculum_state()
+            history.append((state["episodes_seen"], state["task"], algo.local_replay_buffer.get_num_timesteps(),
+                            learner._gradient_steps))
+    finally:
+        algo.stop()
+    for (episodes_before, _, _, steps_before), (episodes, task, stored, steps) in zip(history, history[1:]):
+        assert steps - steps_before <= 2 * (episodes - episodes_before)  # at most twice the rate
+    first_update = next(i for i, row in enumerate(history) if row[3] > 0)
+    assert history[first_update][2] > 40 and history[first_update - 1][2] <= 40
+    switch = next(i for i, row in enumerate(history) if row[1] == 1)
+    waiting = [row for row in history[switch:] if row[2] <= 40]
+    assert waiting and all(row[3] == history[switch][3] for row in waiting)  # no update while it refills
+    episodes, _, _, steps = history[-1]
+    assert episodes - 4 <= steps <= episodes  # caught up: one update per episode over the whole run
+
+
+def test_a_switch_and_new_epsilons_without_an_update_still_reach_the_env_runners(two_cpu_ray):
+    # Task 0 trains; task 1's fresh buffer must refill before it can. Meanwhile the switch and the
+    # decaying ε change only module buffers, and RLlib's runners skip a weight sync whose sequence
+    # number did not grow: without the learner's own bump they would act with task 0's head and ε.
+    config = static_gridworld_config(budget=300).training(num_steps_sampled_before_learning_starts=100)
+    config.env_runners(num_env_runners=1, num_cpus_per_env_runner=0.5)
+    algo = config.build_algo()
+    learner = algo.learner_group._learner
+    try:
+        while algo.curriculum_state()["task"] == 0:
+            algo.training_step()
+        assert learner._gradient_steps > 0  # task 0 did learn, so sequence numbers are in use
+        updates_at_switch, epsilon_at_switch = learner._gradient_steps, float(learner_module(algo).epsilon)
+        while algo.local_replay_buffer.get_num_timesteps() < 40:
+            algo.training_step()
+        module = learner_module(algo)
+        assert learner._gradient_steps == updates_at_switch  # no update in task 1 yet
+        expected = (int(module.active_task), module.preferences.tolist(), float(module.epsilon))
+        assert expected[0] == 1 and expected[2] < epsilon_at_switch  # ε has decayed since the switch
+        runners = algo.env_runner_group.foreach_env_runner(
+            lambda runner: (int(runner.module.active_task), runner.module.preferences.tolist(),
+                            float(runner.module.epsilon)),
+            local_env_runner=False,
+        )
+    finally:
+        algo.stop()
+    assert runners == [expected]
 
 
 def test_tune_tuner_and_tune_run_both_train_prefvec(two_cpu_ray, tmp_path):

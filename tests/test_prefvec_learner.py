@@ -1,6 +1,7 @@
 """PrefVeC's learner: phi alignment through RLlib's replay buffer, frozen heads, task switches."""
 
 import gymnasium as gym
+import pytest
 import numpy as np
 import torch
 from ray.rllib.connectors.learner.add_next_observations_from_episodes_to_train_batch import (
@@ -79,8 +80,8 @@ def random_chain_episodes(n=40, seed=0):
 
 
 def head_parameters(learner, head):
-    net = learner.module[DEFAULT_MODULE_ID].unwrapped().psi_net
-    return [p[head].detach().clone() for p in [*net.weights, *net.biases]]
+    module = learner.module[DEFAULT_MODULE_ID].unwrapped()
+    return [p.detach().clone() for p in module.task_parameters(head)]
 
 
 def update(learner, buffer, steps):
@@ -199,7 +200,9 @@ def test_minibatched_updates_return_priorities_in_the_sampled_order():
             module._psi_from(module._target_psi_net, next_obs, 0), torch.as_tensor(columns[Columns.TERMINATEDS]),
             w, config.gamma,
         )
-    torch.testing.assert_close(logged, sf_priorities(td, w))
+    # the published code's priority floor, added before RLlib's buffer raises it to the power α
+    torch.testing.assert_close(logged, sf_priorities(td, w) + config.priority_epsilon)
+    assert config.priority_epsilon == 0.01
 
 
 def test_time_limits_bootstrap_unless_configured_as_terminal():
@@ -211,4 +214,34 @@ def test_time_limits_bootstrap_unless_configured_as_terminal():
     default = PrefVeCTorchLearner._ends_bootstrapping(batch, SimpleNamespace(truncation_is_terminal=False))
     ablation = PrefVeCTorchLearner._ends_bootstrapping(batch, SimpleNamespace(truncation_is_terminal=True))
     assert default.tolist() == [True, False, False] and ablation.tolist() == [True, True, False]
-    assert PrefVeCConfig().truncation_is_terminal is False  # DESIGN.md §4
+    # The env decides (its time limit is terminal by default); the learner follows what it says.
+    assert PrefVeCConfig().truncation_is_terminal is False
+
+
+def test_the_optimizer_is_adam_with_amsgrad_unless_configured_off():
+    for amsgrad in (True, False):
+        config = PrefVeCConfig().environment(CHAIN_ID).curriculum(mode="none", budget_episodes=30)
+        config.training(adam_amsgrad=amsgrad)
+        config.validate()
+        learner = config.build_learner(env=gym.make(CHAIN_ID))
+        (optimizer,) = learner._named_optimizers.values()
+        assert isinstance(optimizer, torch.optim.Adam) and optimizer.param_groups[0]["amsgrad"] is amsgrad
+
+
+def test_batch_max_importance_weights_keep_the_ratios_and_peak_at_one_per_minibatch():
+    from rllib_prefvec.columnar_replay_buffer import WEIGHTS, ColumnarPrioritizedEpisodeReplayBuffer
+
+    def sample(normalize_per):
+        buffer = ColumnarPrioritizedEpisodeReplayBuffer(capacity=1000, alpha=0.9)
+        buffer.add(list(random_chain_episodes(n=30).episodes))
+        buffer.rng = np.random.default_rng(0)
+        buffer.sample_transitions(num_items=40)
+        buffer.update_priorities(np.linspace(0.01, 3.0, 40))  # uneven priorities
+        return buffer.sample_transitions(num_items=48, beta=0.6, normalize_per=normalize_per)[WEIGHTS]
+
+    global_min, per_batch = sample(None), sample(16)
+    assert global_min.max() <= 1.0 + 1e-6
+    for start in range(0, 48, 16):
+        chunk, reference = per_batch[start:start + 16], global_min[start:start + 16]
+        assert chunk.max() == pytest.approx(1.0)
+        np.testing.assert_allclose(chunk, reference / reference.max(), rtol=1e-6)

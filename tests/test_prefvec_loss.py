@@ -59,3 +59,17 @@ def test_huber_is_quadratic_near_zero_and_linear_far_away():
     torch.testing.assert_close(loss, torch.tensor(0.5 * 0.5**2 + (3.0 - 0.5)))
     with pytest.raises(ValueError, match="td_loss"):
         successor_features_td_loss(psi, torch.tensor([0]), phi, psi, torch.tensor([True]), torch.ones(2), 0.9, td_loss="l1")
+
+
+def test_the_published_loss_is_the_squared_error_summed_over_batch_and_features():
+    psi, actions, phi, psi_next = make_batch()
+    kwargs = dict(terminateds=torch.tensor([False, False]), w=torch.tensor([-1.0, 1.0]), gamma=0.5)
+    weights = torch.tensor([0.5, 1.0])
+    loss, td = successor_features_td_loss(psi, actions, phi, psi_next, weights=weights, td_loss="squared",
+                                          reduction="sum", **kwargs)
+    expected_td = torch.tensor([[0.05 - 0.1, 0.25 - 0.5], [1.0 - 0.4, 0.25 - 0.4]])
+    torch.testing.assert_close(loss, (weights * expected_td.pow(2).sum(dim=1)).sum())
+    mean, _ = successor_features_td_loss(psi, actions, phi, psi_next, weights=weights, td_loss="squared", **kwargs)
+    torch.testing.assert_close(mean, loss / 2)
+    with pytest.raises(ValueError, match="reduction"):
+        successor_features_td_loss(psi, actions, phi, psi_next, reduction="max", **kwargs)

@@ -13,7 +13,7 @@ from rllib_prefvec.successor_features_module import SuccessorFeaturesTorchModule
 OBS, A, D, K = 6, 3, 2, 4
 
 
-def make_module(output_activation="sigmoid", inference_only=False):
+def make_module(output_activation="sigmoid", inference_only=False, network="per_feature"):
     torch.manual_seed(0)
     module = SuccessorFeaturesTorchModule(
         observation_space=gym.spaces.Box(0.0, 1.0, (OBS,), np.float32),
@@ -25,6 +25,7 @@ def make_module(output_activation="sigmoid", inference_only=False):
             "initial_preferences": [[0.0, 1.0]],
             "hiddens": [8, 5],
             "output_activation": output_activation,
+            "network": network,
             "initial_epsilon": 0.5,
         },
     )
@@ -33,21 +34,55 @@ def make_module(output_activation="sigmoid", inference_only=False):
     return module
 
 
-def reference_psi(module, obs, head):
-    """ψ of one head with plain per-layer matmuls, independent of the batched implementation."""
+def reference_mlp(module, obs, index):
+    """Output of stacked MLP ``index`` with plain per-layer matmuls, independent of the batching."""
     x = obs
     layers = list(zip(module.psi_net.weights, module.psi_net.biases))
     for i, (weight, bias) in enumerate(layers):
-        x = x @ weight[head] + bias[head]
+        x = x @ weight[index] + bias[index]
         if i < len(layers) - 1:
             x = torch.relu(x)
-    out = x.reshape(len(obs), A, D)
+    return x
+
+
+def reference_psi(module, obs, head):
+    """ψ of one task: one MLP with A·d outputs ("shared"), or d MLPs with A outputs ("per_feature")."""
+    if module.network == "shared":
+        out = reference_mlp(module, obs, head).reshape(len(obs), A, D)
+    else:
+        out = torch.stack([reference_mlp(module, obs, head * D + j) for j in range(D)], dim=-1)
     return torch.sigmoid(out) if module.output_activation == "sigmoid" else out
 
 
+def set_output_bias(module, head, action, feature, value):
+    """Set the pre-activation output bias of ψ_head(·, action)[feature]."""
+    if module.network == "shared":
+        module.psi_net.biases[-1][head].view(A, D)[action, feature] = value
+    else:
+        module.psi_net.biases[-1][head * D + feature][action] = value
+
+
+def test_per_feature_networks_are_separate_mlps_per_task_and_feature():
+    module = make_module(network="per_feature")
+    assert module.psi_net.num_heads == K * D and module.psi_net.weights[-1].shape == (K * D, 5, A)
+    shared = make_module(network="shared")
+    assert shared.psi_net.num_heads == K and shared.psi_net.weights[-1].shape == (K, 5, A * D)
+    # Changing feature 0's network of task 1 changes nothing but ψ_1(·, ·)[0].
+    obs = torch.rand(4, OBS)
+    before = module.psi(obs)
+    with torch.no_grad():
+        module.psi_net.weights[0][1 * D + 0].add_(0.5)
+    after = module.psi(obs)
+    changed = (after != before).any(dim=1).any(dim=1)  # (K, D)
+    assert changed.tolist() == [[False, False], [True, False], [False, False], [False, False]]
+    with pytest.raises(ValueError, match="network must be one of"):
+        make_module(network="dueling")
+
+
+@pytest.mark.parametrize("network", ["per_feature", "shared"])
 @pytest.mark.parametrize("activation", ["sigmoid", "linear"])
-def test_batched_heads_equal_each_head_alone(activation):
-    module = make_module(activation)
+def test_batched_heads_equal_each_head_alone(activation, network):
+    module = make_module(activation, network=network)
     obs = torch.rand(7, OBS)
     psi = module.psi(obs)
     assert psi.shape == (K, 7, A, D)
@@ -57,8 +92,9 @@ def test_batched_heads_equal_each_head_alone(activation):
         assert psi.min() > 0 and psi.max() < 1
 
 
-def test_heads_start_different_and_start_task_copies_online_and_target():
-    module = make_module()
+@pytest.mark.parametrize("network", ["per_feature", "shared"])
+def test_heads_start_different_and_start_task_copies_online_and_target(network):
+    module = make_module(network=network)
     obs = torch.rand(5, OBS)
     assert not torch.allclose(module.psi(obs)[0], module.psi(obs)[1])
     with torch.no_grad():
@@ -73,15 +109,16 @@ def test_heads_start_different_and_start_task_copies_online_and_target():
         module.start_task(K, [0.0, 1.0])
 
 
-def test_gpi_inference_uses_exactly_heads_zero_to_active():
-    module = make_module(output_activation="linear")
+@pytest.mark.parametrize("network", ["per_feature", "shared"])
+def test_gpi_inference_uses_exactly_heads_zero_to_active(network):
+    module = make_module(output_activation="linear", network=network)
     # Head k values only action k % A, with goal feature k + 1 (no collision): under w_T the GPI
     # action over heads 0..active is that of the highest head included, i.e. active % A.
     with torch.no_grad():
         module.psi_net.weights[-1].zero_()
         module.psi_net.biases[-1].zero_()
         for head in range(K):
-            module.psi_net.biases[-1][head].view(A, D)[head % A, 1] = head + 1.0
+            set_output_bias(module, head, head % A, 1, head + 1.0)
     obs = torch.rand(16, OBS)
     for active in range(K):
         module.active_task.fill_(active)

@@ -23,4 +23,5 @@ def test_make_env_builds_prefvec_ids_with_kwargs_and_no_wrapper_by_default():
     env = make_env("prefvec/GridWorld-v0", {"preference": [-2.0, 1.0]})
     assert not isinstance(env, EnvErrorReporter)
     np.testing.assert_array_equal(env.unwrapped.preference, [-2.0, 1.0])
-    assert env.spec.max_episode_steps == 20
+    assert env.unwrapped.time_limit == "terminal"
+    assert make_env("prefvec/GridWorld-v0", {"time_limit": "truncate"}).unwrapped.time_limit == "truncate"

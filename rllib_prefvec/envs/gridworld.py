@@ -2,8 +2,8 @@
 
 A 10×10 grid whose rows 0–6 are unsafe; rows 7–9 hold one of two maps, drawn uniformly per
 episode. Entering an unsafe cell or leaving the grid is a collision, reaching the goal a success;
-both end the episode. The 20-step limit is gymnasium's ``TimeLimit`` (set at registration), so it
-truncates and never terminates.
+both end the episode. After 20 steps the time limit ends it too: as a terminal step by default (the
+paper's runs), or as a truncation with ``time_limit="truncate"`` (``rllib_prefvec.envs.time_limit``).
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ import gymnasium as gym
 import numpy as np
 
 from rllib_prefvec.envs.preference import PreferenceMixin
+from rllib_prefvec.envs.time_limit import check_time_limit_mode, end_of_episode
 
 SIZE = 10
 MAX_EPISODE_STEPS = 20
@@ -66,6 +67,7 @@ class GridWorldEnv(PreferenceMixin, gym.Env):
         preference: the preference vector ``w`` of the scalar reward; defaults to ``w_T``.
         authors_start_probability: probability of starting on the map's 'A' cell; otherwise the
             start is a uniform path cell at Manhattan distance >= 2 from the goal (the authors').
+        time_limit: what the 20-step limit does: ``"terminal"`` (paper) or ``"truncate"``.
     """
 
     metadata = {"render_modes": ["ansi"], "render_fps": 4}
@@ -79,6 +81,7 @@ class GridWorldEnv(PreferenceMixin, gym.Env):
         preference: Sequence[float] | None = None,
         authors_start_probability: float = 0.5,
         render_mode: str | None = None,
+        time_limit: str = "terminal",
     ):
         if not 0.0 <= authors_start_probability <= 1.0:
             raise ValueError(
@@ -86,6 +89,8 @@ class GridWorldEnv(PreferenceMixin, gym.Env):
             )
         self._init_preference(preference)
         self.authors_start_probability = authors_start_probability
+        self.time_limit = check_time_limit_mode(time_limit)
+        self._steps = 0
         self.render_mode = render_mode
         self.observation_space = gym.spaces.Box(0.0, 1.0, shape=(SIZE * SIZE * 3,), dtype=np.float32)
         self.action_space = gym.spaces.Discrete(len(MOVES))
@@ -127,6 +132,7 @@ class GridWorldEnv(PreferenceMixin, gym.Env):
                 if abs(r - goal[0]) + abs(c - goal[1]) >= 2
             ]
             self._agent = candidates[int(self.np_random.integers(len(candidates)))]
+        self._steps = 0
         return self._observation(), self._info(NO_PHI, collision=False, success=False)
 
     def step(self, action: int):
@@ -143,9 +149,11 @@ class GridWorldEnv(PreferenceMixin, gym.Env):
         success = on_grid and (row, column) == goal
         collision = not success and not (on_grid and path[row, column])
         phi = COLLISION_PHI if collision else GOAL_PHI if success else NO_PHI
-        terminated = collision or success
-        info = self._info(phi, collision=collision, success=success)
-        return self._observation(), self.scalar_reward(phi), terminated, False, info
+        self._steps += 1
+        hit_limit = self._steps >= MAX_EPISODE_STEPS and not (collision or success)
+        terminated, truncated = end_of_episode(collision or success, hit_limit, self.time_limit)
+        info = {**self._info(phi, collision=collision, success=success), "time_limit": hit_limit}
+        return self._observation(), self.scalar_reward(phi), terminated, truncated, info
 
     def _observation(self) -> np.ndarray:
         path, goal, _ = self._maps[self._map_index]

@@ -14,6 +14,7 @@ import gymnasium as gym
 import numpy as np
 
 from rllib_prefvec.envs.preference import PreferenceMixin
+from rllib_prefvec.envs.time_limit import check_time_limit_mode, end_of_episode
 
 VEHICLES_COUNT = 15
 KINEMATICS_FEATURES = ("presence", "x", "y", "vx", "vy", "cos_h", "sin_h")
@@ -71,13 +72,15 @@ class IntersectionEnv(PreferenceMixin, gym.Env):
     Observation: 15 vehicles × [presence, x, y, vx, vy, cos_h, sin_h], normalised and clipped to
     [-1, 1] by highway-env, flattened to (105,). Actions: 0 slower, 1 idle, 2 faster (target
     speeds 0 / 4.5 / 9 m/s). Reward features per step: crashed, the clipped speed feature
-    ``clip((speed - 7) / 2, 0, 1)`` and arrived. An episode ends on a crash or an arrival and is
-    truncated after 13 s (13 decisions at 1 Hz).
+    ``clip((speed - 7) / 2, 0, 1)`` and arrived. An episode ends on a crash or an arrival, and
+    after 13 s (13 decisions at 1 Hz) as a terminal step by default (the paper's runs) or as a
+    truncation (``time_limit="truncate"``).
 
     Args:
         config: highway-env config overrides, merged into the authors' configuration.
         preference: the preference vector ``w`` of the scalar reward; defaults to ``w_T``.
         render_mode: highway-env's render mode (``"rgb_array"`` or ``"human"``).
+        time_limit: what the 13 s limit does: ``"terminal"`` (paper) or ``"truncate"``.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": POLICY_FREQUENCY_HZ}
@@ -91,7 +94,9 @@ class IntersectionEnv(PreferenceMixin, gym.Env):
         config: Mapping[str, Any] | None = None,
         preference: Sequence[float] | None = None,
         render_mode: str | None = None,
+        time_limit: str = "terminal",
     ):
+        self.time_limit = check_time_limit_mode(time_limit)
         # Imported here so the package imports without highway-env, and inside each Ray worker.
         from highway_env.envs.intersection_env import IntersectionEnv as HighwayIntersectionEnv
 
@@ -119,14 +124,17 @@ class IntersectionEnv(PreferenceMixin, gym.Env):
         components = highway_info["rewards"]
         phi = np.array([float(components[name]) for name in REWARD_COMPONENTS], dtype=np.float32)
         crashed, arrived = bool(phi[0]), bool(phi[2])
+        hit_limit = bool(truncated) and not terminated
+        terminated, truncated = end_of_episode(bool(terminated), hit_limit, self.time_limit)
         info = {
             "phi": phi,
             "is_collision": crashed,
             # A crash on the arrival step counts as a crash, not a success.
             "is_success": arrived and not crashed,
             "speed": float(highway_info["speed"]),
+            "time_limit": hit_limit,
         }
-        return self._flatten(observation), self.scalar_reward(phi), bool(terminated), bool(truncated), info
+        return self._flatten(observation), self.scalar_reward(phi), terminated, truncated, info
 
     def _flatten(self, observation: np.ndarray) -> np.ndarray:
         return np.asarray(observation, dtype=np.float32).reshape(-1)

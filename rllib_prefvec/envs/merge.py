@@ -34,6 +34,7 @@ from rllib_prefvec.envs.merge_network import (
     sumo_binary,
 )
 from rllib_prefvec.envs.preference import PreferenceMixin
+from rllib_prefvec.envs.time_limit import check_time_limit_mode, end_of_episode
 
 STEP_LENGTH_S = 0.1
 SPEED_CHANGES_MS = (-0.5, 0.0, 0.3)
@@ -78,7 +79,8 @@ class MergeEnv(PreferenceMixin, gym.Env):
     roads projected on it), dy/50 and speed/50 of the nearest vehicle on the main road beside the
     ego while it is on the ramp, ego speed/50, the lane's speed limit/50 and the fraction of the
     route done. Actions: 0 slow down 0.5 m/s, 1 keep speed, 2 speed up 0.3 m/s. Terminates on a
-    collision or at the route's end (success); truncated after 250 steps (25 s).
+    collision or at the route's end (success); the 250-step (25 s) time limit ends it as a terminal
+    step by default (the paper's runs) or as a truncation (``time_limit="truncate"``).
 
     Args:
         preference: the preference vector ``w`` of the scalar reward; defaults to ``w_T``.
@@ -89,6 +91,7 @@ class MergeEnv(PreferenceMixin, gym.Env):
         network_cache_dir: where the compiled network is cached (default ``$PREFVEC_SUMO_CACHE`` or
             ``~/.cache/rllib_prefvec/sumo``).
         sumo_home: a SUMO installation to use instead of the eclipse-sumo wheel's.
+        time_limit: what the 250-step limit does: ``"terminal"`` (paper) or ``"truncate"``.
     """
 
     metadata = {"render_modes": [], "render_fps": int(1 / STEP_LENGTH_S)}
@@ -105,8 +108,10 @@ class MergeEnv(PreferenceMixin, gym.Env):
         initial_headway_m: float = 40.0,
         network_cache_dir: str | os.PathLike | None = None,
         sumo_home: str | os.PathLike | None = None,
+        time_limit: str = "terminal",
     ):
         global _libsumo_owner
+        self.time_limit = check_time_limit_mode(time_limit)
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}; got {backend!r}")
         if backend == "traci" and os.environ.get("LIBSUMO_AS_TRACI"):
@@ -180,11 +185,11 @@ class MergeEnv(PreferenceMixin, gym.Env):
             raise self._failure("step", error) from error
         distance_m = max(self._ego["travelled"] - travelled_before, 0.0)
         phi = np.array([float(collided), distance_m * 0.001], dtype=np.float32)
-        terminated = collided or arrived
-        truncated = not terminated and self._steps >= MAX_EPISODE_STEPS
+        hit_limit = not (collided or arrived) and self._steps >= MAX_EPISODE_STEPS
+        terminated, truncated = end_of_episode(collided or arrived, hit_limit, self.time_limit)
         info = {"phi": phi, "is_collision": collided, "is_success": arrived and not collided,
-                "ego_speed": self._ego["speed"]}
-        if terminated:
+                "ego_speed": self._ego["speed"], "time_limit": hit_limit}
+        if terminated or truncated:
             self._ego = None
         return observation, self.scalar_reward(phi), terminated, truncated, info
 
