@@ -22,11 +22,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import time
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
+import torch
 
 from rllib_prefvec.harness import run_training
 from rllib_prefvec.registry import get_algorithm
@@ -63,6 +66,34 @@ def curriculum_of(trial_path: str) -> list[dict]:
     return switches
 
 
+def final_evaluation(checkpoint: str, episodes: int, seed: int, time_limit: str = "terminal") -> dict:
+    """Success and collision rates of the checkpoint's greedy policy (GPI for PrefVeC) over fresh episodes.
+
+    The published code ends its runs with a 1,000-episode evaluation; this draws them from one
+    seeded GridWorld (seed + 10**6, so none repeats a training or evaluation-round episode).
+    """
+    from ray.rllib.core import DEFAULT_MODULE_ID
+    from ray.rllib.core.rl_module.rl_module import RLModule
+
+    import rllib_prefvec  # noqa: F401  (registers the env)
+
+    module = RLModule.from_checkpoint(os.path.join(checkpoint, "learner_group", "learner", "rl_module", DEFAULT_MODULE_ID))
+    env = gym.make("prefvec/GridWorld-v0", time_limit=time_limit)
+    successes = collisions = 0
+    obs, _ = env.reset(seed=seed + 10**6)
+    for _ in range(episodes):
+        done = False
+        while not done:
+            with torch.no_grad():
+                action = module.forward_inference({"obs": torch.as_tensor(obs[None])})["actions"]
+            obs, _, terminated, truncated, info = env.step(int(np.asarray(action).reshape(-1)[0]))
+            done = terminated or truncated
+        successes += bool(info["is_success"])
+        collisions += bool(info["is_collision"])
+        obs, _ = env.reset()
+    return {"episodes": episodes, "success": successes / episodes, "collision": collisions / episodes}
+
+
 def run_one(algo: str, seed: int, args: argparse.Namespace, training: dict, curriculum: dict) -> dict:
     started = time.monotonic()
     overrides = dict(training) if algo in PREFVEC_ALGOS else {}
@@ -85,7 +116,11 @@ def run_one(algo: str, seed: int, args: argparse.Namespace, training: dict, curr
             "rounds": [[int(e), float(s), float(c)] for e, s, c in
                        zip(rounds["at_episodes"], rounds["success_rate"], rounds["collision_rate"])],
             "curriculum": curriculum_of(outcome.trial_path),
+            "checkpoint": outcome.checkpoint_path,
         })
+        if args.final_eval_episodes and outcome.checkpoint_path:
+            row["final_eval"] = final_evaluation(outcome.checkpoint_path, args.final_eval_episodes, seed,
+                                                 args.time_limit)
     return row
 
 
@@ -93,9 +128,10 @@ def markdown(rows: list[dict]) -> str:
     lines = [
         f"Machine: {platform.machine()}, {platform.processor() or 'cpu'}; table written {time.strftime('%Y-%m-%d %H:%M')}.",
         "",
-        "| label | algorithm | seeds | budget (stopped at) | final eval success | final eval collisions "
-        "| episodes to success ≥ 90% & collisions ≤ 2% | wall time per run |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| label | algorithm | seeds | budget (stopped at) | last eval success | last eval collisions "
+        "| 1,000-episode final eval success / collisions | episodes to success ≥ 90% & collisions ≤ 2% "
+        "| wall time per run |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     groups: dict[tuple, list[dict]] = {}
     for row in rows:
@@ -103,17 +139,20 @@ def markdown(rows: list[dict]) -> str:
     for (label, algo, budget, stop_at), runs in groups.items():
         done = [r for r in runs if r["error"] is None]
         if not done:
-            lines.append(f"| {label} | {algo} | 0 of {len(runs)} (failed) | {budget} | | | | |")
+            lines.append(f"| {label} | {algo} | 0 of {len(runs)} (failed) | {budget} | | | | | |")
             continue
         reached = [r["to_threshold"] for r in done]
         never = sum(1 for r in reached if r != r)
         to_threshold = mean_std(reached, decimals=0) if never < len(done) else "never"
+        finals = [r["final_eval"] for r in done if r.get("final_eval")]
+        final = (f"{mean_std([f['success'] for f in finals])} / {mean_std([f['collision'] for f in finals])}"
+                 if finals else "n/a")
         if 0 < never < len(done):
             to_threshold += f" ({never} of {len(done)} never)"
         lines.append(
             f"| {label} | {algo} | {len(done)} | {budget}" + (f" ({stop_at})" if stop_at else "") +
             f" | {mean_std([r['success'] for r in done])} | {mean_std([r['collision'] for r in done])} "
-            f"| {to_threshold} | {np.mean([r['wall_s'] for r in done]) / 60:.1f} min |"
+            f"| {final} | {to_threshold} | {np.mean([r['wall_s'] for r in done]) / 60:.1f} min |"
         )
     return "\n".join(lines) + "\n"
 
@@ -134,6 +173,8 @@ def main() -> None:
     parser.add_argument("--num-env-runners", type=int, default=0)
     parser.add_argument("--eval-interval", type=int, default=500)
     parser.add_argument("--eval-episodes", type=int, default=100)
+    parser.add_argument("--final-eval-episodes", type=int, default=1000,
+                        help="episodes of the last checkpoint's greedy policy after each run (0: none)")
     parser.add_argument("--storage", default="prefvec_results/gridworld_reproduce")
     args = parser.parse_args()
     algos = args.algos.split(",")
