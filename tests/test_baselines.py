@@ -26,6 +26,46 @@ def test_dqn_uses_the_paper_network_and_optimiser_settings():
     assert config.replay_buffer_config["capacity"] == 500_000 and not config.dueling
 
 
+@pytest.mark.parametrize("env_name, env_steps", [("gridworld", 200), ("intersection", 130), ("merge", 2500)])
+def test_dqn_syncs_its_target_every_100_updates_and_replays_like_prefvec(env_name, env_steps):
+    from rllib_prefvec import PrefVeCConfig
+
+    config = dqn_config(TrialSettings(env=ENVS[env_name], episodes=10))
+    # RLlib's DQN counts the interval in sampled env steps; at 10 updates per full episode of T steps
+    # 100 updates take 10 T env steps (PrefVeC counts the same 100 in gradient steps).
+    assert config.target_network_update_freq == env_steps
+    assert PrefVeCConfig().target_network_update_freq == 100
+    prefvec_buffer = PrefVeCConfig().replay_buffer_config
+    for key in ("capacity", "alpha", "beta"):
+        assert config.replay_buffer_config[key] == prefvec_buffer[key]
+
+
+def test_the_reproduce_script_gives_prefvec_settings_to_prefvec_only(monkeypatch, tmp_path):
+    import argparse
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "gridworld_reproduce.py"
+    spec = importlib.util.spec_from_file_location("gridworld_reproduce", path)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    calls = []
+
+    class Failed:  # stands in for a finished trial; the script must survive it and still write a row
+        error, trial_path, checkpoint_path, last_result = RuntimeError("stop here"), str(tmp_path), None, {}
+
+    monkeypatch.setattr(script, "run_training", lambda **kwargs: calls.append(kwargs) or Failed())
+    args = argparse.Namespace(episodes=20_000, seed=0, storage=str(tmp_path), num_env_runners=0, eval_interval=500,
+                              eval_episodes=100, time_limit="terminal", stop_at=6000, label="x", final_eval_episodes=0)
+    training, curriculum = script.parse_settings(["target_network_update_freq=10"]), script.parse_settings(
+        ["rule=rho_fraction"])
+    rows = [script.run_one(algo, 0, args, training, curriculum) for algo in ("prefvec_d", "dqn")]
+    assert calls[0]["training_overrides"] == {"target_network_update_freq": 10}
+    assert calls[0]["curriculum_overrides"] == {"rule": "rho_fraction"}
+    assert calls[1]["training_overrides"] is None and calls[1]["curriculum_overrides"] is None
+    assert all(row["error"] for row in rows) and "| x | dqn | 0 of 1 (failed)" in script.markdown(rows)
+
+
 @pytest.mark.parametrize("env_name", sorted(ENVS))
 def test_registry_facts_match_the_real_envs(env_name, tmp_path, monkeypatch):
     import gymnasium as gym
