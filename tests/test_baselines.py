@@ -99,3 +99,33 @@ def test_ppo_and_sac_use_the_paper_network():
         config = build(TrialSettings(env=ENVS["gridworld"], episodes=10))
         assert config.model_config["fcnet_hiddens"] == [64, 32]
         assert config.gamma == 0.99
+
+
+@pytest.mark.parametrize("algo", ["prefvec_d", "dqn", "ppo", "sac"])
+@pytest.mark.parametrize("time_limit", ["terminal", "truncate"])
+def test_every_rllib_algorithm_gets_the_same_time_limit_for_training_and_evaluation(algo, time_limit):
+    from rllib_prefvec.harness import build_algorithm_config
+
+    settings = TrialSettings(env=ENVS["merge"], episodes=10, time_limit=time_limit)
+    config = build_algorithm_config(algo, settings)
+    assert config.env_config == {"time_limit": time_limit}
+    assert config.evaluation_config["env_config"] == {"time_limit": time_limit, "backend": "traci"}
+
+
+def test_omnisafe_trials_get_the_time_limit_as_env_config(monkeypatch):
+    from rllib_prefvec import compare
+
+    seen = {}
+
+    class Entry:
+        kind = "omnisafe"
+
+        @staticmethod
+        def resolve_builder():
+            return lambda *args, **kwargs: seen.update(kwargs)
+
+    monkeypatch.setattr(compare, "get_algorithm", lambda name: Entry)
+    config = {"algo": "cpo", "env": "gridworld", "episodes": 20, "seed": 0, "eval_interval_episodes": 20,
+              "eval_episodes": 2, "time_limit": "truncate"}
+    compare._run_omnisafe_trial(config, "/tmp/unused")
+    assert seen["env_config"] == {"time_limit": "truncate"}

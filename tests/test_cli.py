@@ -35,6 +35,8 @@ def run_cli(argv) -> int:
         (["--env", "gridworld", "--algo", "dqn", "--episodes", "10", "--num-env-runners", "-1"], "expected an integer >= 0"),
         (["--env", "gridworld", "--algo", "dqn", "--episodes", "10", "--address", "127.0.0.1:PORT"], "cannot reach a Ray cluster at 127.0.0.1:"),
         (["--env", "gridworld", "--algo", "dqn", "--episodes", "10", "--address", "nonsense"], "is not of the form HOST:PORT"),
+        (["--env", "gridworld", "--algo", "dqn", "--episodes", "10", "--time-limit", "bootstrap"],
+         "argument --time-limit: invalid choice: 'bootstrap' (choose from 'terminal', 'truncate')"),
     ],
 )
 def test_bad_input_exits_2_with_one_line_before_ray_starts(args, message, capsys):
