@@ -5,7 +5,7 @@ The only addition is ``sample_transitions``: the same proportional draw as ``sam
 ``n_step=1`` (same random numbers, same importance weights, same ``_last_sampled_indices`` for the
 priority update), but it returns numpy columns (obs, next obs, action, phi, terminated, weight)
 instead of building one ``SingleAgentEpisode`` per transition and running the learner connector
-over them — the two steps that cost PrefVeC ~15x its maths (DESIGN.md §8).
+over them — the two steps that cost PrefVeC ~15x its maths.
 """
 
 from __future__ import annotations

@@ -119,7 +119,7 @@ class PrefVeCConfig(DQNConfig):
         self.priority_epsilon = 0.01
         self.is_weight_normalization = "batch_max"
         self.truncation_is_terminal = False
-        # Curriculum (DESIGN §4).
+        # Curriculum (docs/design.md, "The algorithm as run").
         self.curriculum_mode = "dynamic"
         self.target_preference: Optional[List[float]] = None
         self.preferences: Optional[List[List[float]]] = None
@@ -249,7 +249,7 @@ class PrefVeCConfig(DQNConfig):
         if isinstance(buffer_config, dict) and isinstance(buffer_config.get("type"), type):
             # RLlib 2.61 crashes on a buffer class here ("argument of type 'ABCMeta' is not
             # iterable"), and its own update_from_dict (tune.run, Tuner) turns dotted paths into
-            # classes: keep the dotted path (DESIGN.md §8).
+            # classes: keep the dotted path (docs/design.md, "RLlib pitfalls").
             kwargs["replay_buffer_config"] = {**buffer_config, "type": serialize_type(buffer_config["type"])}
         super().training(**kwargs)
         return self._set_provided(
@@ -288,7 +288,7 @@ class PrefVeCConfig(DQNConfig):
             missing = [a for a in ("feature_names", "target_preference") if not hasattr(base, a)]
             if missing:
                 raise ValueError(
-                    f"env {self.env!r} lacks {missing}: PrefVeC needs the env contract of DESIGN.md §3 "
+                    f"env {self.env!r} lacks {missing}: PrefVeC needs the env contract of docs/design.md "
                     "(info['phi'], feature_names, target_preference)"
                 )
             return {

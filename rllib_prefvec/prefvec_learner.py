@@ -41,7 +41,7 @@ class AddPhiFromEpisodesToTrainBatch(ConnectorV2):
 
     ``phi`` of transition t (s_t, a_t → s_{t+1}) is in the info emitted by that step, i.e. the
     info stored beside observation t+1 — the same offset as ``Columns.NEXT_OBS``. The info beside
-    observation t belongs to the step *into* s_t (DESIGN.md §8: the easiest bug to make).
+    observation t belongs to the step *into* s_t (docs/design.md, "RLlib pitfalls": the easiest bug to make).
     """
 
     @override(ConnectorV2)

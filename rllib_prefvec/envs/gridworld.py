@@ -1,4 +1,4 @@
-"""The paper's GridWorld (§VII-A, DESIGN.md §5): reach the goal along the safe path.
+"""The paper's GridWorld (§VII-A): reach the goal along the safe path.
 
 A 10×10 grid whose rows 0–6 are unsafe; rows 7–9 hold one of two maps, drawn uniformly per
 episode. Entering an unsafe cell or leaving the grid is a collision, reaching the goal a success;
