@@ -6,15 +6,18 @@ The config this runs (rllib_prefvec/variants.py), with the paper's defaults (§V
         .environment("prefvec/GridWorld-v0")
         .curriculum(mode="none", budget_episodes=20_000)
         # lr 1e-3, gamma 0.99, batch 128, 10 updates per episode, wPER (alpha 0.9, beta 0.6) of 500,000,
-        # target sync every 10 updates, epsilon 0.5 -> 0.01 over the first 40% of each task,
-        # psi: MLP 64-32 per task, sigmoid output
+        # and the published code's settings (docs/design.md): target sync every 100 updates, the
+        # squared loss summed with a [-1, 1] gradient clamp and AMSGrad, epsilon 0.5 -> 0.01 over the
+        # first 40% of each task, psi: one MLP 64-32 per task and feature, sigmoid output; the
+        # 20-step time limit ends an episode as a terminal step
 
 How to run (the paper's budget is 20,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/gridworld_fastrl.py [--episodes 20000] [--seed 0] [--num-env-runners 2]
 
-Results to expect (measured 2026-12-13, 2-core machine, 3,000 episodes, 3 seeds, 2.4 min a run;
-docs/results-gridworld.md): final evaluation success 0.10 ± 0.07 and collisions 0.00 — it stands
-still. Not measured at the paper's budget yet.
+Results to expect: not measured with the defaults of 2026-12-15 (the published code's settings,
+terminal time limit). With the earlier defaults (2026-12-13, 3,000 episodes, 3 seeds, 2.4 min a
+run; docs/results-gridworld.md, history): final evaluation success 0.10 +- 0.07 and collisions
+0.00 -- it stood still.
 """
 
 import sys

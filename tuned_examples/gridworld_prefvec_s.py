@@ -6,17 +6,19 @@ The config this runs (rllib_prefvec/variants.py), with the paper's defaults (§V
         .environment("prefvec/GridWorld-v0")
         .curriculum(mode="static", preferences=[[0, 1], [-2, 1], [-50, 1], [-100, 1], [-500, 1], [-1000, 1]], budget_episodes=20_000)
         # lr 1e-3, gamma 0.99, batch 128, 10 updates per episode, wPER (alpha 0.9, beta 0.6) of 500,000,
-        # target sync every 10 updates, epsilon 0.5 -> 0.01 over the first 40% of each task,
-        # psi: MLP 64-32 per task, sigmoid output
+        # and the published code's settings (docs/design.md): target sync every 100 updates, the
+        # squared loss summed with a [-1, 1] gradient clamp and AMSGrad, epsilon 0.5 -> 0.01 over the
+        # first 40% of each task, psi: one MLP 64-32 per task and feature, sigmoid output; the
+        # 20-step time limit ends an episode as a terminal step
 
 How to run (the paper's budget is 20,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/gridworld_prefvec_s.py [--episodes 20000] [--seed 0] [--num-env-runners 2]
 
-Results to expect (measured 2026-12-13, 2-core machine; docs/results-gridworld.md): at 3,000
-episodes, 3 seeds (2.6 min a run), final evaluation success 0.06 ± 0.04 and collisions 0.00 — it
-stands still. At 10,000 episodes, seed 0, with `.training(truncation_is_terminal=True)` (measured
-before the learning warm-up was counted once per run): success 1.00 and collisions 0.00, first
->= 90% at 9,543 episodes.
+Results to expect (measured 2026-12-15, 2-core machine, seeds 0-2, the first 6,000 episodes of
+the 20,000-episode run; docs/results-gridworld.md): seeds 0 and 1 reach evaluation success >= 0.98
+with 0 collisions at 4,019 and 5,006 episodes and hold it (1,000-episode evaluation at 6,000:
+1.000 / 0.000); seed 2 stays at 0.58 success with 0 collisions up to 6,000 episodes, while the
+static list is still at its second task (w_collision = -2). Later episodes not measured yet.
 """
 
 import sys

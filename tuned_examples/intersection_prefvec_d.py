@@ -7,8 +7,10 @@ The config this runs (rllib_prefvec/variants.py), with the paper's defaults (§V
         .curriculum(mode="dynamic", rho=0.1, max_tasks=6, budget_episodes=90_000)
         .training(psi_output_activation="linear")
         # lr 1e-3, gamma 0.99, batch 128, 10 updates per episode, wPER (alpha 0.9, beta 0.6) of 500,000,
-        # target sync every 10 updates, epsilon 0.5 -> 0.01 over the first 40% of each task,
-        # psi: MLP 64-32 per task
+        # and the published code's settings (docs/design.md): target sync every 100 updates, the
+        # squared loss summed with a [-1, 1] gradient clamp and AMSGrad, epsilon 0.5 -> 0.01 over the
+        # first 40% of each task, psi: one MLP 64-32 per task and feature; the time limit ends an
+        # episode as a terminal step
         # linear psi: the speed feature can fire at every step, so its discounted sum exceeds 1
 
 How to run (the paper's budget is 90,000 episodes, 3 seeds):
