@@ -34,6 +34,7 @@ import gymnasium as gym
 import numpy as np
 
 import rllib_prefvec.envs  # noqa: F401  (registers the prefvec gymnasium ids)
+from rllib_prefvec.envs.time_limit import make_with_time_limit
 from rllib_prefvec.registry import ENVS, EnvEntry
 
 COLLISION_FEATURE = "collision"
@@ -165,7 +166,7 @@ class ConstrainedEnv:
     def __init__(self, env: str, env_config: Mapping[str, Any] | None = None):
         self.entry = resolve_env_entry(env)
         self.env_config = dict(env_config or {})
-        self.env = gym.make(self.entry.gym_id, **self.env_config)
+        self.env = make_with_time_limit(self.entry.gym_id, **self.env_config)
         try:
             self._check_and_read_spaces()
         except Exception:

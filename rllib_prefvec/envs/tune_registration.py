@@ -21,6 +21,7 @@ import gymnasium as gym
 from ray.tune.registry import register_env
 
 from rllib_prefvec.envs import GRIDWORLD_ID, INTERSECTION_ID, MERGE_ID
+from rllib_prefvec.envs.time_limit import make_with_time_limit
 
 PREFVEC_ENV_IDS = (GRIDWORLD_ID, INTERSECTION_ID, MERGE_ID)
 
@@ -58,7 +59,7 @@ def make_env(gym_id: str, env_config: dict[str, Any] | None = None, error_dir: s
     """Create ``gym_id`` with ``env_config`` as keyword arguments, importing its package first."""
     import rllib_prefvec.envs  # noqa: F401  (registers the prefvec ids in this process)
 
-    env = gym.make(gym_id, **dict(env_config or {}))
+    env = make_with_time_limit(gym_id, **dict(env_config or {}))
     return EnvErrorReporter(env, error_dir) if error_dir else env
 
 
