@@ -81,7 +81,7 @@ RUN_ON_ONE_CPU = textwrap.dedent("""
     import sys, ray
     from rllib_prefvec.compare import run_comparison
     ray.init(num_cpus=1, include_dashboard=False)  # one trial at a time: a known order
-    run_comparison(env="gridworld", algos=["dqn", "prefvec_d"], seeds=[0], episodes=int(sys.argv[2]),
+    run_comparison(env="gridworld", algos=["prefvec_d", "dqn"], seeds=[0], episodes=int(sys.argv[2]),
                    storage=sys.argv[1], eval_episodes=2, resume=sys.argv[3] == "resume", progress_interval_s=1)
 """)
 
@@ -94,15 +94,16 @@ def run_comparison_process(storage: Path, episodes: int, mode: str) -> subproces
 
 @pytest.mark.integration
 def test_an_interrupted_comparison_resumes_without_redoing_finished_trials(tmp_path):
-    # PrefVeC's early episodes are 1-2 steps, and it keeps training while Tune shuts down after
-    # the interrupt: the budget leaves it far from done then.
+    # At this budget PrefVeC's tasks never fill their 1,280-transition warm-up, so its trial is
+    # done in seconds; DQN's idle 20-step episodes and updates leave it far from done when the
+    # interrupt comes, even though it keeps training while Tune shuts down.
     episodes = 1000
     process = run_comparison_process(tmp_path, episodes, "fresh")
     try:
         deadline = time.monotonic() + 300
         while time.monotonic() < deadline:  # interrupt once the first trial is done and the second has begun
             experiments = list(tmp_path.glob("compare_gridworld_*"))
-            if experiments and progress_rows(experiments[0] / "prefvec_d_seed0"):
+            if experiments and progress_rows(experiments[0] / "dqn_seed0"):
                 break
             assert process.poll() is None, process.stdout.read()[-3000:]
             time.sleep(0.5)
@@ -114,14 +115,14 @@ def test_an_interrupted_comparison_resumes_without_redoing_finished_trials(tmp_p
         if process.poll() is None:
             os.killpg(process.pid, signal.SIGKILL)
     (experiment,) = tmp_path.glob("compare_gridworld_*")
-    finished = progress_rows(experiment / "dqn_seed0")
+    finished = progress_rows(experiment / "prefvec_d_seed0")
     assert int(finished[-1]["episodes_total"]) >= episodes
-    assert int(progress_rows(experiment / "prefvec_d_seed0")[-1]["episodes_total"]) < episodes
-    finished_mtime = (experiment / "dqn_seed0" / "progress.csv").stat().st_mtime_ns
+    assert int(progress_rows(experiment / "dqn_seed0")[-1]["episodes_total"]) < episodes
+    finished_mtime = (experiment / "prefvec_d_seed0" / "progress.csv").stat().st_mtime_ns
 
     resumed = run_comparison_process(tmp_path, episodes, "resume")
     output, _ = resumed.communicate(timeout=400)
     assert resumed.returncode == 0, output[-3000:]
     assert list(tmp_path.glob("compare_gridworld_*")) == [experiment]  # the same experiment, continued
-    assert (experiment / "dqn_seed0" / "progress.csv").stat().st_mtime_ns == finished_mtime  # not redone
-    assert int(progress_rows(experiment / "prefvec_d_seed0")[-1]["episodes_total"]) >= episodes
+    assert (experiment / "prefvec_d_seed0" / "progress.csv").stat().st_mtime_ns == finished_mtime  # not redone
+    assert int(progress_rows(experiment / "dqn_seed0")[-1]["episodes_total"]) >= episodes
