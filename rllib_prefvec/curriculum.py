@@ -60,6 +60,34 @@ def current_group(w: np.ndarray, w_target: np.ndarray) -> list[int] | None:
     return None
 
 
+def _check_rho(rho: float) -> None:
+    if not (isinstance(rho, (int, float)) and 0.0 < rho <= 1.0):
+        raise ValueError(f"rho must be in (0, 1]; got {rho!r}")
+
+
+def _states(psi: Any, w: Any, other: Any, other_name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``psi`` (N ≥ 1, A, d), ``w`` and ``other`` (both (d,)) as checked float64 arrays."""
+    psi_np = to_numpy(psi, "psi", 3)
+    w_np = to_numpy(w, "w", 1)
+    other_np = to_numpy(other, other_name, 1)
+    d = psi_np.shape[2]
+    check_feature_width("w", w_np, d)
+    check_feature_width(other_name, other_np, d)
+    if len(psi_np) == 0:
+        raise ValueError("psi must hold at least one state")
+    return psi_np, w_np, other_np
+
+
+def _gaps_and_rates(psi: np.ndarray, w: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per state and action: gap ``(ψ(a_o) − ψ(a))·w ≥ 0``, rate ``(ψ(a) − ψ(a_o))·u``, and ``a_o``."""
+    q = psi @ w  # (N, A)
+    rows = np.arange(len(q))
+    greedy = np.argmax(q, axis=1)
+    gap = q[rows, greedy][:, None] - q
+    rate = (psi - psi[rows, greedy][:, None, :]) @ u
+    return gap, rate, greedy
+
+
 def min_switch_deltas(psi: Any, w: Any, direction: Any):
     """Per state, the smallest step ``δ`` along ``direction`` that changes the greedy action (Eq. 10).
 
@@ -77,20 +105,14 @@ def min_switch_deltas(psi: Any, w: Any, direction: Any):
         wrong-sign denominators).
     """
     psi_np = to_numpy(psi, "psi", 3)
-    w_np = to_numpy(w, "w", 1)
-    u = to_numpy(direction, "direction", 1)
-    d = psi_np.shape[2]
-    check_feature_width("w", w_np, d)
-    check_feature_width("direction", u, d)
-
-    q = psi_np @ w_np  # (N, A)
-    greedy = np.argmax(q, axis=1)
-    rows = np.arange(len(q))
-    gap = q[rows, greedy][:, None] - q  # (N, A), >= 0
-    rate = (psi_np - psi_np[rows, greedy][:, None, :]) @ u  # (N, A)
+    if len(psi_np) == 0:
+        return like(np.zeros(0), psi)
+    psi_np, w_np, u = _states(psi_np, w, direction, "direction")
+    gap, rate, greedy = _gaps_and_rates(psi_np, w_np, u)
+    rows = np.arange(len(gap))
     can_overtake = rate > 0
     can_overtake[rows, greedy] = False
-    ratios = np.full(q.shape, np.inf)
+    ratios = np.full(gap.shape, np.inf)
     np.divide(gap, rate, out=ratios, where=can_overtake)
     deltas = ratios.min(axis=1, initial=np.inf)
     return like(deltas, psi)
@@ -114,18 +136,11 @@ def next_preference(psi: Any, w: Any, w_target: Any, rho: float, epsilon: float 
     Returns:
         ``w_{i+1}``, shape (d,); ``w_T`` itself once every group is at target.
     """
-    if not (isinstance(rho, (int, float)) and 0.0 < rho <= 1.0):
-        raise ValueError(f"rho must be in (0, 1]; got {rho!r}")
+    _check_rho(rho)
     if not (math.isfinite(epsilon) and epsilon >= 0.0):
         raise ValueError(f"epsilon must be finite and >= 0; got {epsilon!r}")
-    psi_np = to_numpy(psi, "psi", 3)
-    w_np = to_numpy(w, "w", 1)
-    target = to_numpy(w_target, "w_target", 1)
+    psi_np, w_np, target = _states(psi, w, w_target, "w_target")
     d = psi_np.shape[2]
-    check_feature_width("w", w_np, d)
-    check_feature_width("w_target", target, d)
-    if len(psi_np) == 0:
-        raise ValueError("psi must hold at least one state")
 
     group = current_group(w_np, target)
     if group is None:
@@ -171,23 +186,11 @@ def published_step(psi: Any, w: Any, direction: Any, rho: float) -> float:
     Returns:
         The step along ``direction``: > 0 (maybe ``inf``) to move, ≤ 0 to repeat the task.
     """
-    if not (isinstance(rho, (int, float)) and 0.0 < rho <= 1.0):
-        raise ValueError(f"rho must be in (0, 1]; got {rho!r}")
-    psi_np = to_numpy(psi, "psi", 3)
-    w_np = to_numpy(w, "w", 1)
-    u = to_numpy(direction, "direction", 1)
-    d = psi_np.shape[2]
-    check_feature_width("w", w_np, d)
-    check_feature_width("direction", u, d)
-    if len(psi_np) == 0:
-        raise ValueError("psi must hold at least one state")
-
-    q = psi_np @ w_np  # (N, A)
-    rows = np.arange(len(q))
-    greedy = np.argmax(q, axis=1)
-    gap = q[rows, greedy][:, None] - q  # (N, A), >= 0
-    rate = (psi_np - psi_np[rows, greedy][:, None, :]) @ u  # (N, A)
-    steps = np.full(q.shape, -np.inf)  # "never": the published NaN -> +inf change
+    _check_rho(rho)
+    psi_np, w_np, u = _states(psi, w, direction, "direction")
+    gap, rate, greedy = _gaps_and_rates(psi_np, w_np, u)
+    rows = np.arange(len(gap))
+    steps = np.full(gap.shape, -np.inf)  # "never": the published NaN -> +inf change
     moving = rate != 0
     np.divide(gap, rate, out=steps, where=moving)
     steps[~moving & (gap > 0)] = np.inf  # g / 0 with g > 0: the published -inf change
