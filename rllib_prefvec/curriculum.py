@@ -8,7 +8,7 @@ chooses how far to raise the current group. It has two readings, both here:
   with signed values, as the authors' code evaluates it (``model_prefvec/model.py``,
   ``FastRLWrapper.calculate_min_changes`` and ``select_min_value_from_list``;
   ``model_prefvec/preferences.py``, ``CLPreferenceSelector.set_new_value``). It takes few, large
-  steps: on GridWorld w_collision 0 → about −350 → −1000.
+  steps: on GridWorld w_collision 0 → −250 … −573 (or straight to −1000) → −1000.
 - ``min_switch_deltas`` / ``next_preference`` (``rule="rho_fraction"``): Eq. 7 read as "a fraction
   ρ of the visited states changes its greedy action". It takes many small steps.
 

@@ -72,3 +72,13 @@ def test_env_runners_share_what_the_trial_process_leaves(cluster_cpus, runners, 
 def test_env_runners_for_an_omnisafe_algorithm_are_refused(capsys):
     code = main(["train", "--env", "gridworld", "--algo", "cpo", "--episodes", "10", "--num-env-runners", "2"])
     assert code == EXIT_BAD_INPUT and "leave out --num-env-runners" in capsys.readouterr().err
+
+
+def test_run_training_rejects_a_stop_past_the_budget_before_ray_starts(tmp_path):
+    import sys as _sys
+
+    from rllib_prefvec.harness import run_training
+
+    with pytest.raises(ValueError, match=r"stop_episodes must be in \[1, episodes=10\]; got 20"):
+        run_training(env="gridworld", algo="prefvec_d", episodes=10, stop_episodes=20, storage=tmp_path)
+    assert "ray" not in _sys.modules or not __import__("ray").is_initialized()
