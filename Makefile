@@ -11,7 +11,7 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
 # constraints.txt pins every package (torch to the CPU build); OmniSafe goes in with --no-deps
-# because its own pins do not install on Python 3.11 (DESIGN.md §8).
+# because its own pins do not install on Python 3.11 (docs/design.md, "Other libraries' pitfalls").
 $(INSTALLED): $(BIN)/python pyproject.toml constraints.txt
 	$(BIN)/pip install --disable-pip-version-check -c constraints.txt -e ".[dev,omnisafe]"
 	$(BIN)/pip install --disable-pip-version-check -c constraints.txt --no-deps omnisafe==0.5.0

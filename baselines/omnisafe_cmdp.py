@@ -1,6 +1,6 @@
-"""OmniSafe CMDP adapters of the project's envs, for the CPO and P3O baselines (DESIGN.md §6).
+"""OmniSafe CMDP adapters of the project's envs, for the CPO and P3O baselines (docs/design.md, "Baselines").
 
-Each env (DESIGN §3) is exposed to OmniSafe 0.5.0 as a constrained MDP:
+Each env (docs/design.md, "Env contract") is exposed to OmniSafe 0.5.0 as a constrained MDP:
 
 - reward = φ·w_T without the collision component (the imbalanced part becomes the constraint);
 - cost = the collision feature φ[0], so an episode's cost is 1 if it ended in a collision, else 0;

@@ -1,4 +1,4 @@
-"""Import OmniSafe 0.5.0 beside ray[rllib] and highway-env (DESIGN.md §8).
+"""Import OmniSafe 0.5.0 beside ray[rllib] and highway-env (docs/design.md, "Other libraries' pitfalls").
 
 OmniSafe is installed with ``pip install --no-deps omnisafe==0.5.0`` because its pins
 (safety-gymnasium → gymnasium 0.28.1, pygame 2.1.0, pandas 2.0.3) do not install on Python 3.11.

@@ -1,4 +1,4 @@
-"""Train OmniSafe 0.5.0's CPO or P3O on one of our envs and stream per-epoch records (DESIGN.md §6, §7).
+"""Train OmniSafe 0.5.0's CPO or P3O on one of our envs and stream per-epoch records (docs/design.md, "Baselines" and "Result keys").
 
 Training runs in a separate worker process (multiprocessing "spawn"): OmniSafe's ``seed_all`` sets
 ``torch.use_deterministic_algorithms(True)`` for the whole process (omnisafe/utils/tools.py:157),

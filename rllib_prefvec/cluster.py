@@ -35,7 +35,7 @@ def cpus_per_env_runner(cluster_cpus: float, num_env_runners: int) -> float:
     """Logical CPUs per env runner so that one trial fits the cluster.
 
     A trial needs 1 CPU for its own process plus one per env runner; on a 2-CPU machine a trial
-    with 2 runners would wait forever for a third (DESIGN.md §8), so the runners share what is left.
+    with 2 runners would wait forever for a third (docs/design.md, "RLlib pitfalls met"), so the runners share what is left.
     """
     if num_env_runners == 0:
         return 1.0

@@ -1,9 +1,9 @@
 """``prefvec compare``: algorithms × seeds on one env as one Ray Tune run.
 
 RLlib algorithms and OmniSafe are different kinds of trainables, so every trial runs the same
-function trainable, which builds the algorithm its config names (DESIGN.md §7: one dispatching
+function trainable, which builds the algorithm its config names (docs/design.md, "Result keys": one dispatching
 trainable is the known-good way to keep all results in one experiment). Each trial reports the
-common keys of §7 per iteration, checkpoints now and then, and stops itself at the episode budget.
+common result keys per iteration, checkpoints now and then, and stops itself at the episode budget.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from rllib_prefvec.cluster import check_address_reachable, cpus_per_env_runner, 
 from rllib_prefvec.harness import ProgressPrinter, TrialSettings, build_algorithm_config
 from rllib_prefvec.registry import get_algorithm, get_env
 
-# What every trial reports to Tune (DESIGN.md §7); PrefVeC adds its curriculum.
+# What every trial reports to Tune (docs/design.md, "Result keys"); PrefVeC adds its curriculum.
 COMMON_KEYS = ("episodes_total", "env_steps_total", "collision_rate", "success_rate", "episode_return_mean")
 EVAL_KEYS = ("collision_rate", "success_rate", "episode_return_mean", "num_episodes", "at_episodes")
 CHECKPOINT_INTERVAL_S = 120.0
@@ -55,7 +55,7 @@ def _settings(config: dict[str, Any], env_error_dir: str | None) -> TrialSetting
 
 
 def omnisafe_metrics(record: dict[str, Any]) -> dict[str, Any]:
-    """An OmniSafe worker's epoch record in the layout RLlib trials report (DESIGN.md §7)."""
+    """An OmniSafe worker's epoch record in the layout RLlib trials report (docs/design.md, "Result keys")."""
     metrics: dict[str, Any] = {key: record.get(key, float("nan")) for key in COMMON_KEYS}
     metrics["eval"] = {key: record.get(f"eval/{key}", float("nan")) for key in EVAL_KEYS}
     metrics["omnisafe"] = {key.removeprefix("omnisafe/"): value for key, value in record.items()

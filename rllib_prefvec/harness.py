@@ -2,7 +2,7 @@
 
 ``prefvec train`` is a thin CLI over ``run_training``. Every algorithm gets the same common
 settings here (env, env-runner resources, metrics callback, episode-scheduled evaluation, fail-fast
-env runners, seed), so their results share the keys of DESIGN.md §7.
+env runners, seed), so their results share the keys of docs/design.md, "Result keys".
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def build_algorithm_config(algo: str, settings: TrialSettings):
         .env_runners(
             num_env_runners=settings.num_env_runners,
             num_cpus_per_env_runner=settings.num_cpus_per_env_runner,
-            # libsumo corrupts under RLlib's in-process vectorisation (DESIGN §8): one env each.
+            # libsumo corrupts under RLlib's in-process vectorisation (docs/design.md, "Other libraries' pitfalls"): one env each.
             num_envs_per_env_runner=1,
         )
         .callbacks(
@@ -96,7 +96,7 @@ def build_algorithm_config(algo: str, settings: TrialSettings):
                 "env_config": {**settings.env_config, **dict(settings.env.evaluation_env_config)},
             },
         )
-        # A crashing env must fail the trial, not be restarted silently (DESIGN §8).
+        # A crashing env must fail the trial, not be restarted silently (docs/design.md, "RLlib pitfalls met").
         .fault_tolerance(restart_failed_env_runners=False)
         .debugging(seed=settings.seed)
     )

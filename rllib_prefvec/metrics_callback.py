@@ -1,4 +1,4 @@
-"""Collision and success rates for any RLlib algorithm, training and evaluation (DESIGN.md §7).
+"""Collision and success rates for any RLlib algorithm, training and evaluation (docs/design.md, "Result keys").
 
 Env runners log each finished episode's outcome (from the env contract's ``info["is_collision"]``
 and ``info["is_success"]``) as an item series; the algorithm-side half turns those into exact
@@ -76,7 +76,7 @@ def _pop_outcomes(env_runner_results: dict[str, Any]) -> list[int]:
 class EpisodeOutcomeMetrics(RLlibCallback):
     """Reports collision/success rates and schedules evaluation by training episodes.
 
-    Use with any RLlib algorithm on an env that follows the contract of DESIGN.md §3; pass
+    Use with any RLlib algorithm on an env that follows the contract of docs/design.md ("Env contract"); pass
     arguments with ``functools.partial`` (RLlib instantiates callbacks without arguments).
     For evaluation set ``config.evaluation(evaluation_interval=EVALUATE_ON_DEMAND, ...)``.
 

@@ -20,7 +20,7 @@ class EnvEntry:
         name: CLI name, e.g. ``"gridworld"``.
         gym_id: gymnasium id; ``"module:id"`` ids import ``module`` first (gymnasium's rule).
         description: one line for ``--help``.
-        eval_interval_episodes: default evaluation interval in training episodes (DESIGN §7).
+        eval_interval_episodes: default evaluation interval in training episodes (docs/design.md, "Result keys").
         eval_episodes: default number of episodes per evaluation round.
         static_curriculum: the paper's static curriculum (PrefVeC_S), one preference per task.
         psi_output_activation: ψ output activation that suits the env's features.

@@ -1,6 +1,6 @@
 """Reading finished (or partial) trials back from Tune's ``progress.csv`` files.
 
-Every trial reports the keys of DESIGN.md §7. The evaluation columns repeat the latest round
+Every trial reports the keys of docs/design.md, "Result keys". The evaluation columns repeat the latest round
 between rounds; ``eval/at_episodes`` says when each round was measured, so the evaluation curve
 is the rows where it changes.
 """

@@ -1,4 +1,4 @@
-"""The PrefVeC variants the harness runs, with the paper's settings (§VII-A, DESIGN.md §4)."""
+"""The PrefVeC variants the harness runs, with the paper's settings (§VII-A; docs/design.md, "The algorithm as run")."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Tiny envs with known answers, following the env contract of DESIGN.md §3.
+"""Tiny envs with known answers, following the env contract of docs/design.md.
 
 ChainEnv: states 0..3 in a row, one-hot observations, actions 0 left / 1 right. Left from state 0
 is a collision (phi = [1, 0]), right from state 3 reaches the goal (phi = [0, 1]); both end the

@@ -1,4 +1,4 @@
-"""GridWorld follows DESIGN.md §5 and the env contract of §3, rule by rule."""
+"""GridWorld follows docs/design.md ("Environments", "Env contract"), rule by rule."""
 
 import gymnasium as gym
 import numpy as np
@@ -18,7 +18,7 @@ from rllib_prefvec.envs.gridworld import (
     GridWorldEnv,
 )
 
-# Independent transcription of the maps of DESIGN.md §5 (rows 7-9).
+# Independent transcription of the maps of the paper's Fig. 1a (rows 7-9).
 MAP_ROWS = {
     0: ["..G###....", ".....###..", "......#A#."],
     1: ["..G####...", "......##..", "......##A."],

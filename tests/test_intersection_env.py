@@ -1,4 +1,4 @@
-"""The highway-env Intersection against the contract of DESIGN.md §3 and the rules of §5.
+"""The highway-env Intersection against the env contract and the rules of docs/design.md.
 
 highway-env runs at ~20 steps/s here, so each test drives only a few short episodes.
 """

@@ -1,4 +1,4 @@
-"""The SUMO Merge env against the contract of DESIGN.md §3 and the rules of §5, with the real SUMO."""
+"""The SUMO Merge env against the env contract and the rules of docs/design.md, with the real SUMO."""
 
 import os
 import signal

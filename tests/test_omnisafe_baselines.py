@@ -1,4 +1,4 @@
-"""OmniSafe CPO/P3O baselines (DESIGN.md §6): action mapping, reward/cost split, runner, real runs."""
+"""OmniSafe CPO/P3O baselines (docs/design.md, "Baselines"): action mapping, reward/cost split, runner, real runs."""
 
 import math
 import os
@@ -28,7 +28,7 @@ from baselines.omnisafe_runner import make_run_spec, omnisafe_custom_cfgs, run_o
 from rllib_prefvec.registry import ENVS
 
 THIRD = 1.0 / 3.0
-# GridWorld map 0 (DESIGN §5): 'A' start (9, 7) sits on the bottom row; (7, 3) is next to the goal (7, 2).
+# GridWorld map 0 (docs/design.md): 'A' start (9, 7) sits on the bottom row; (7, 3) is next to the goal (7, 2).
 DOWN, LEFT, STAY = 2, 1, 4
 
 

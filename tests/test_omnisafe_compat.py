@@ -1,4 +1,4 @@
-"""OmniSafe 0.5.0 imports beside ray[rllib] through the compatibility module (DESIGN.md §8)."""
+"""OmniSafe 0.5.0 imports beside ray[rllib] through the compatibility module (docs/design.md, "Other libraries' pitfalls")."""
 
 import subprocess
 import sys

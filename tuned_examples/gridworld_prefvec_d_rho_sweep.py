@@ -2,7 +2,7 @@
 
 The config is a plain PrefVeCConfig; Tune's search spaces go into its dict (`config.to_dict()`),
 and `tune.run(PrefVeC, config=...)` runs one trial per (ρ, seed). Each trial reports the common
-keys of DESIGN.md §7 (through the same metrics callback `prefvec train` uses) and its curriculum.
+keys of docs/design.md, "Result keys" (through the same metrics callback `prefvec train` uses) and its curriculum.
 
 How to run:
     .venv/bin/python tuned_examples/gridworld_prefvec_d_rho_sweep.py [--episodes 2000] \

@@ -23,7 +23,7 @@ POLICY_FREQUENCY_HZ = 1
 MAX_EPISODE_STEPS = DURATION_S * POLICY_FREQUENCY_HZ
 GAMMA = 0.99
 
-# The authors' configuration (DESIGN.md §5); user overrides are merged into it key by key.
+# The authors' configuration (docs/design.md, "Environments"); user overrides are merged into it key by key.
 AUTHORS_CONFIG: dict[str, Any] = {
     "observation": {
         "type": "Kinematics",

@@ -41,7 +41,7 @@ SPEED_CHANGES_MS = (-0.5, 0.0, 0.3)
 MAX_EPISODE_STEPS = 250
 EGO_ID = "ego"
 BACKENDS = ("libsumo", "traci")
-# Observation scales (DESIGN.md §5) and what an absent neighbour reads as.
+# Observation scales (docs/design.md, "Environments") and what an absent neighbour reads as.
 DX_SCALE_M, DY_SCALE_M, SPEED_SCALE_MS = 100.0, 50.0, 50.0
 # Stopping distance margin (m) kept when drawing the ego's start, beyond the braking distance.
 STOP_MARGIN_M = 10.0

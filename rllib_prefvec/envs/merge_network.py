@@ -15,7 +15,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-# The authors' geometry (DESIGN.md §5): single-lane main road and on-ramp meeting at a priority junction.
+# The authors' geometry (docs/design.md, "Environments"): single-lane main road and on-ramp meeting at a priority junction.
 MAIN_BEFORE_M = 227.0
 RAMP_M = 179.0
 MAIN_AFTER_M = 148.0

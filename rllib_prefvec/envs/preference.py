@@ -1,4 +1,4 @@
-"""The preference-vector part of the env contract (DESIGN.md §3), shared by every env.
+"""The preference-vector part of the env contract (docs/design.md, "Env contract"), shared by every env.
 
 Every env emits the reward features of a transition in ``info["phi"]`` and a scalar reward
 ``phi · w``, where ``w`` is the env's current preference vector (``target_preference`` unless
