@@ -171,7 +171,7 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
         task = int(self.active_task)
         out = {PSI: self._psi_from(self.psi_net, batch[Columns.OBS], task)}
         with torch.no_grad():
-            out[PSI_TARGET_NEXT] = self._psi_from(self._target_psi_net, batch[Columns.NEXT_OBS], task)
+            out[PSI_TARGET_NEXT] = self.forward_target({Columns.OBS: batch[Columns.NEXT_OBS]})[PSI]
         return out
 
     @override(QNetAPI)
@@ -191,6 +191,7 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
 
     @override(TargetNetworkAPI)
     def forward_target(self, batch: Dict[str, Any]) -> Dict[str, Any]:
+        """ψ of the active task's target network at ``batch[OBS]``, shape (B, A, d)."""
         return {PSI: self._psi_from(self._target_psi_net, batch[Columns.OBS], int(self.active_task))}
 
     @override(InferenceOnlyAPI)

@@ -140,14 +140,34 @@ def test_exploration_is_epsilon_greedy_on_the_active_head_under_its_preference()
     assert torch.all((counts - 1 / A).abs() < 0.05)  # uniform random
 
 
-def test_train_forward_returns_active_head_psi_and_target_next_psi():
-    module = make_module()
+def reference_target_psi(module, obs, head):
+    """ψ_head of the *target* network, computed layer by layer like ``reference_psi``."""
+    online = module.psi_net
+    try:
+        module.psi_net = module._target_psi_net
+        return reference_psi(module, obs, head)
+    finally:
+        module.psi_net = online
+
+
+@pytest.mark.parametrize("network", ["per_feature", "shared"])
+def test_train_forward_returns_active_head_psi_and_target_next_psi(network):
+    module = make_module(network=network)
     module.start_task(2, [-5.0, 1.0])
+    with torch.no_grad():
+        # Every head of both nets different, and online different from target, so a forward that
+        # read another head, or the online net for s', gives other numbers.
+        for net, scale in ((module.psi_net, 0.3), (module._target_psi_net, -0.2)):
+            for weight in net.weights:
+                weight.add_(scale * torch.randn_like(weight))
     obs, next_obs = torch.rand(4, OBS), torch.rand(4, OBS)
     out = module.forward_train({Columns.OBS: obs, Columns.NEXT_OBS: next_obs})
-    torch.testing.assert_close(out[PSI], module.psi(obs)[2])
+    torch.testing.assert_close(out[PSI], reference_psi(module, obs, 2))
+    torch.testing.assert_close(out[PSI_TARGET_NEXT], reference_target_psi(module, next_obs, 2))
     assert not out[PSI_TARGET_NEXT].requires_grad
-    torch.testing.assert_close(out[PSI_TARGET_NEXT], module._psi_from(module._target_psi_net, next_obs, 2))
+    for other in (0, 1, 3):
+        assert not torch.allclose(out[PSI_TARGET_NEXT], reference_target_psi(module, next_obs, other))
+    assert not torch.allclose(out[PSI_TARGET_NEXT], reference_psi(module, next_obs, 2))
 
 
 def test_curriculum_state_is_in_the_state_dict_and_target_net_is_not_inference_state():
