@@ -1,9 +1,10 @@
 """Collision and success rates for any RLlib algorithm, training and evaluation (docs/design.md, "Result keys").
 
 Env runners log each finished episode's outcome (from the env contract's ``info["is_collision"]``
-and ``info["is_success"]``) as an item series; the algorithm-side half turns those into exact
-rates over the last ``window`` training episodes and over each evaluation round, and puts the
-common result keys at the top of every Tune result:
+and ``info["is_success"]``) and return as item series; the algorithm-side half turns those into
+exact rates and the mean return over the same last ``window`` training episodes (RLlib's own
+``env_runners/episode_return_mean`` smooths over other episodes) and over each evaluation round,
+and puts the common result keys at the top of every Tune result:
 
 ``episodes_total``, ``env_steps_total``, ``collision_rate``, ``success_rate``,
 ``episode_return_mean`` and ``eval/{collision_rate, success_rate, episode_return_mean,
@@ -31,8 +32,9 @@ from ray.rllib.utils.metrics import (
     NUM_EPISODES_LIFETIME,
 )
 
-# Per-episode outcome codes, logged by env runners under OUTCOMES_KEY.
+# Per-episode outcome codes and returns, logged by env runners under these keys.
 OUTCOMES_KEY = "prefvec_episode_outcomes"
+RETURNS_KEY = "prefvec_episode_returns"
 OUTCOME_NONE, OUTCOME_COLLISION, OUTCOME_SUCCESS = 0, 1, 2
 
 EPISODES_TOTAL = "episodes_total"
@@ -63,14 +65,26 @@ def outcome_rates(outcomes: Any) -> tuple[float, float]:
     return float(np.mean(codes == OUTCOME_COLLISION)), float(np.mean(codes == OUTCOME_SUCCESS))
 
 
-def _pop_outcomes(env_runner_results: dict[str, Any]) -> list[int]:
-    """Remove the outcome series from an env-runner result dict and return it as a list."""
-    items = env_runner_results.pop(OUTCOMES_KEY, None)
+def _pop_series(env_runner_results: dict[str, Any], key: str) -> list[float]:
+    """Remove a per-episode series from an env-runner result dict and return it as a list."""
+    items = env_runner_results.pop(key, None)
     if items is None:
         return []
-    # A series that holds a single episode's outcome comes back as that item, not as a list.
+    # A series that holds a single episode's value comes back as that item, not as a list.
     series = [items] if np.isscalar(items) else list(items)
-    return [int(item) for item in series if not (isinstance(item, float) and np.isnan(item))]
+    return [item for item in series if not (isinstance(item, float) and np.isnan(item))]
+
+
+def _pop_outcomes(env_runner_results: dict[str, Any]) -> tuple[list[int], list[float]]:
+    """Remove the outcome and return series from an env-runner result dict; returns both."""
+    outcomes = [int(item) for item in _pop_series(env_runner_results, OUTCOMES_KEY)]
+    returns = [float(item) for item in _pop_series(env_runner_results, RETURNS_KEY)]
+    return outcomes, returns
+
+
+def _mean(values: Any) -> float:
+    values = list(values)
+    return float(np.mean(values)) if values else float("nan")
 
 
 class EpisodeOutcomeMetrics(RLlibCallback):
@@ -101,6 +115,7 @@ class EpisodeOutcomeMetrics(RLlibCallback):
         self.eval_interval_episodes = eval_interval_episodes
         self.budget_episodes = budget_episodes
         self._recent_outcomes: deque[int] = deque(maxlen=window)
+        self._recent_returns: deque[float] = deque(maxlen=window)
         self._next_eval_at = 0
         self._final_eval_done = False
         self._latest_eval: dict[str, float] = {}
@@ -112,11 +127,14 @@ class EpisodeOutcomeMetrics(RLlibCallback):
         metrics_logger.log_value(
             OUTCOMES_KEY, episode_outcome(episode.get_infos(-1)), reduce="item_series"
         )
+        metrics_logger.log_value(RETURNS_KEY, float(episode.get_return()), reduce="item_series")
 
     # Algorithm side.
     def on_train_result(self, *, algorithm, result: dict[str, Any], **kwargs) -> None:
         runners = result.get(ENV_RUNNER_RESULTS, {})
-        self._recent_outcomes.extend(_pop_outcomes(runners))
+        outcomes, returns = _pop_outcomes(runners)
+        self._recent_outcomes.extend(outcomes)
+        self._recent_returns.extend(returns)
         # Evaluation outcomes that an on-demand evaluate() left in the metrics since last time.
         _pop_outcomes(result.get(EVALUATION_RESULTS, {}).get(ENV_RUNNER_RESULTS, {}))
 
@@ -124,7 +142,7 @@ class EpisodeOutcomeMetrics(RLlibCallback):
         result[EPISODES_TOTAL] = episodes_total
         result[ENV_STEPS_TOTAL] = int(runners.get(NUM_ENV_STEPS_SAMPLED_LIFETIME, 0))
         result[COLLISION_RATE], result[SUCCESS_RATE] = outcome_rates(self._recent_outcomes)
-        result[EPISODE_RETURN_MEAN] = float(runners.get(EPISODE_RETURN_MEAN, np.nan))
+        result[EPISODE_RETURN_MEAN] = _mean(self._recent_returns)
 
         if self._evaluation_due(episodes_total, algorithm):
             self._latest_eval = self._evaluate(algorithm, episodes_total)
@@ -145,12 +163,12 @@ class EpisodeOutcomeMetrics(RLlibCallback):
     @staticmethod
     def _evaluate(algorithm, episodes_total: int) -> dict[str, float]:
         runners = algorithm.evaluate().get(ENV_RUNNER_RESULTS, {})
-        outcomes = _pop_outcomes(runners)
+        outcomes, returns = _pop_outcomes(runners)
         collision_rate, success_rate = outcome_rates(outcomes)
         return {
             COLLISION_RATE: collision_rate,
             SUCCESS_RATE: success_rate,
-            EPISODE_RETURN_MEAN: float(runners.get(EPISODE_RETURN_MEAN, np.nan)),
+            EPISODE_RETURN_MEAN: _mean(returns),
             "num_episodes": len(outcomes),
             "at_episodes": episodes_total,
         }

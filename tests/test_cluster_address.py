@@ -21,6 +21,15 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
+def accepts_connections(port: int) -> bool:
+    """Whether something listens on ``port`` of this host (the connection is closed again)."""
+    try:
+        with socket.create_connection(("127.0.0.1", port), timeout=1):
+            return True
+    except OSError:
+        return False
+
+
 @pytest.fixture
 def head_node():
     """`ray start --head --block` as our own child process; terminating it stops what it started."""
@@ -34,34 +43,34 @@ def head_node():
     )
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline:
-        try:
-            socket.create_connection(("127.0.0.1", port), timeout=1).close()
+        if accepts_connections(port):
             break
-        except OSError:
-            time.sleep(0.5)
+        time.sleep(0.5)
     else:
         head.kill()
         pytest.fail(f"the Ray head node did not come up: {head.stdout.read()[-2000:]}")
-    yield f"127.0.0.1:{port}"
+    yield f"127.0.0.1:{port}", head
     os.killpg(head.pid, signal.SIGTERM)
     head.wait(timeout=60)
     shutil.rmtree(temp_dir, ignore_errors=True)
 
 
 def test_train_and_compare_run_on_an_existing_cluster_and_leave_it_running(head_node, tmp_path):
+    address, head = head_node
     prefvec = Path(sys.executable).parent / "prefvec"
     completed = subprocess.run(
-        [str(prefvec), "train", "--env", "gridworld", "--algo", "dqn", "--episodes", "40", "--address", head_node,
+        [str(prefvec), "train", "--env", "gridworld", "--algo", "dqn", "--episodes", "40", "--address", address,
          "--storage", str(tmp_path / "results"), "--eval-episodes", "5"],
         capture_output=True, text=True, timeout=300,
     )
     assert completed.returncode == 0, completed.stdout[-2000:] + completed.stderr[-2000:]
     assert list((tmp_path / "results").glob("*/*/progress.csv"))
-    assert socket.create_connection(("127.0.0.1", int(head_node.split(":")[1])), timeout=2)  # still up
+    # `prefvec train` connected to the cluster and did not shut it down.
+    assert head.poll() is None and accepts_connections(int(address.split(":")[1]))
     # The same cluster runs a comparison, with 2 env runners per trial on its 2 CPUs.
     completed = subprocess.run(
         [str(prefvec), "compare", "--env", "gridworld", "--algos", "dqn,ppo", "--seeds", "1", "--episodes", "40",
-         "--num-env-runners", "2", "--address", head_node, "--storage", str(tmp_path / "compare"),
+         "--num-env-runners", "2", "--address", address, "--storage", str(tmp_path / "compare"),
          "--eval-episodes", "5"],
         capture_output=True, text=True, timeout=400,
     )

@@ -14,8 +14,10 @@ import pytest
 
 from rllib_prefvec.cli import EXIT_BAD_INPUT, EXIT_OK, main
 from rllib_prefvec.compare import trial_metrics
+from rllib_prefvec.envs.gridworld import GridWorldEnv
 
 REPOSITORY = Path(__file__).resolve().parents[1]
+GRID_W_T = GridWorldEnv.target_preference
 
 
 def test_trial_metrics_keep_the_common_keys_and_the_curriculum():
@@ -66,7 +68,11 @@ def test_rllib_prefvec_and_omnisafe_trials_run_in_one_experiment_with_the_common
     for name, trial in trials.items():
         last = progress_rows(trial)[-1]
         assert int(last["episodes_total"]) >= 40 and int(float(last["eval/num_episodes"])) == 4
-        assert 0.0 <= float(last["success_rate"]) <= 1.0
+        # GridWorld's return under w_T is -1000 for a collision, 1 for the goal, 0 otherwise: the
+        # return each trial reports and its outcome rates are counted apart and must agree.
+        for prefix in ("", "eval/"):
+            assert float(last[f"{prefix}episode_return_mean"]) == pytest.approx(
+                GRID_W_T[0] * float(last[f"{prefix}collision_rate"]) + GRID_W_T[1] * float(last[f"{prefix}success_rate"]))
         assert ("curriculum/task" in last) == name.startswith("prefvec")
         assert json.loads((trial / "params.json").read_text())["algo"] == name.split("_seed")[0]
     # The report reads this real experiment back.

@@ -46,9 +46,19 @@ def test_trains_on_the_driving_env(two_cpu_ray_with_sumo_cache, tmp_path, capsys
     last = results[-1]
     assert last["episodes_total"] >= episodes and last["env_steps_total"] > 0
     assert last["eval"]["num_episodes"] == 2
-    assert 0.0 <= last["eval"]["collision_rate"] + last["eval"]["success_rate"] <= 1.0
+    # The return under w_T is the collision term plus a bounded rest (speed and arrival per step on
+    # Intersection, metres × 0.001 on Merge), so it pins the collision rate, counted apart.
+    collision_weight, rest_bound = {"intersection": (-1000.0, 2 * 13), "merge": (-1e6, 1.0)}[env]
+    for window in (last, last["eval"]):
+        rest = window["episode_return_mean"] - collision_weight * window["collision_rate"]
+        assert -1e-6 <= rest <= rest_bound, (window["episode_return_mean"], window["collision_rate"])
+        assert window["collision_rate"] + window["success_rate"] <= 1.0
     assert last["config"]["num_env_runners"] == num_env_runners
     assert last["config"]["num_envs_per_env_runner"] == 1  # libsumo must not be vectorised in one process
     if algo.startswith("prefvec"):
-        assert 0 <= last["curriculum"]["task"] < 6
+        # 8 episodes over 6 tasks: a switch is due every 1.33 episodes, at most one per training step.
+        assert 1 <= last["curriculum"]["task"] <= 5
         assert len(last["curriculum"]["w"]) == (3 if env == "intersection" else 2)
+        if algo == "prefvec_s":  # the paper's static Merge curriculum
+            collision_weights = [0.0, -2.0, -50.0, -1000.0, -5000.0, -1e6]
+            assert last["curriculum"]["w"]["collision"] == collision_weights[last["curriculum"]["task"]]

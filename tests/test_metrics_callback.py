@@ -10,6 +10,7 @@ from rllib_prefvec.metrics_callback import (
     OUTCOME_NONE,
     OUTCOME_SUCCESS,
     OUTCOMES_KEY,
+    RETURNS_KEY,
     EpisodeOutcomeMetrics,
     episode_outcome,
     outcome_rates,
@@ -39,13 +40,21 @@ class FakeAlgorithm:
 
     def evaluate(self):
         self.evaluations += 1
-        return {"env_runners": {OUTCOMES_KEY: list(self.eval_outcomes), "episode_return_mean": -5.0}}
+        return {"env_runners": {OUTCOMES_KEY: list(self.eval_outcomes), RETURNS_KEY: returns_of(self.eval_outcomes),
+                                "episode_return_mean": 123.0}}
+
+
+def returns_of(outcomes):
+    """GridWorld-like returns: -1000 for a collision, 1 for a success, 0 otherwise."""
+    return [{OUTCOME_COLLISION: -1000.0, OUTCOME_SUCCESS: 1.0}.get(o, 0.0) for o in outcomes]
 
 
 def train_result(outcomes, episodes_lifetime):
-    return {"env_runners": {OUTCOMES_KEY: list(outcomes), "num_episodes_lifetime": episodes_lifetime,
+    # RLlib's own smoothed return (123) covers other episodes; the callback must not report it.
+    return {"env_runners": {OUTCOMES_KEY: list(outcomes), RETURNS_KEY: returns_of(outcomes),
+                            "num_episodes_lifetime": episodes_lifetime,
                             "num_env_steps_sampled_lifetime": 10 * episodes_lifetime,
-                            "episode_return_mean": -1.0}}
+                            "episode_return_mean": 123.0}}
 
 
 def test_training_rates_cover_exactly_the_last_window_episodes():
@@ -54,13 +63,13 @@ def test_training_rates_cover_exactly_the_last_window_episodes():
     result = train_result([OUTCOME_COLLISION] * 3, 3)
     callback.on_train_result(algorithm=algorithm, result=result)
     assert (result["collision_rate"], result["success_rate"]) == (1.0, 0.0)
-    assert OUTCOMES_KEY not in result["env_runners"]  # no per-episode lists in result.json
+    assert OUTCOMES_KEY not in result["env_runners"] and RETURNS_KEY not in result["env_runners"]
     result = train_result([OUTCOME_SUCCESS, OUTCOME_SUCCESS, OUTCOME_NONE], 6)
     callback.on_train_result(algorithm=algorithm, result=result)
     # window of 4: collision, success, success, none
     assert (result["collision_rate"], result["success_rate"]) == (0.25, 0.5)
     assert result["episodes_total"] == 6 and result["env_steps_total"] == 60
-    assert result["episode_return_mean"] == -1.0
+    assert result["episode_return_mean"] == (-1000.0 + 1.0 + 1.0 + 0.0) / 4  # the same 4 episodes
 
 
 def test_evaluation_runs_first_then_every_interval_then_at_the_budget():
@@ -76,7 +85,7 @@ def test_evaluation_runs_first_then_every_interval_then_at_the_budget():
         assert result["eval"]["at_episodes"] == evaluated_at[-1]
     assert evaluated_at == [30, 120, 240, 260, 300]  # 260: the budget; 300: the interval again
     assert result["eval"]["collision_rate"] == 0.25 and result["eval"]["success_rate"] == 0.75
-    assert result["eval"]["num_episodes"] == 4 and result["eval"]["episode_return_mean"] == -5.0
+    assert result["eval"]["num_episodes"] == 4 and result["eval"]["episode_return_mean"] == (-1000.0 + 3.0) / 4
 
 
 def test_without_evaluation_runners_eval_keys_are_nan_not_missing():
@@ -101,8 +110,9 @@ def test_outcomes_survive_rllibs_metrics_pipeline_for_one_or_many_episodes(outco
     from ray.rllib.utils.metrics.metrics_logger import MetricsLogger
 
     runner_logger = MetricsLogger()
-    for outcome in outcomes:
+    for outcome, episode_return in zip(outcomes, returns_of(outcomes)):
         runner_logger.log_value(OUTCOMES_KEY, outcome, reduce="item_series")
+        runner_logger.log_value(RETURNS_KEY, episode_return, reduce="item_series")
     root = MetricsLogger(root=True)
     root.aggregate([runner_logger.reduce()])
     compiled = root.compile()
@@ -110,3 +120,4 @@ def test_outcomes_survive_rllibs_metrics_pipeline_for_one_or_many_episodes(outco
     result = {"env_runners": {**compiled, "num_episodes_lifetime": len(outcomes)}}
     callback.on_train_result(algorithm=FakeAlgorithm([]), result=result)
     assert (result["collision_rate"], result["success_rate"]) == outcome_rates(outcomes)
+    assert result["episode_return_mean"] == pytest.approx(np.mean(returns_of(outcomes)))

@@ -97,6 +97,7 @@ def test_a_task_switch_restarts_epsilon_clears_the_buffer_and_freezes_the_head(t
         runner_module = algo.env_runner.module
         assert int(runner_module.active_task) == int(module.active_task)
         assert torch.equal(runner_module.preferences, module.preferences)
+        assert float(runner_module.epsilon) == float(module.epsilon) < 0.5  # decayed since the switch
     finally:
         algo.stop()
 
@@ -248,9 +249,11 @@ def test_each_variant_trains_on_gridworld_with_two_env_runners(two_cpu_ray, tmp_
     assert last["episodes_total"] >= 300 and last["config"]["num_env_runners"] == 2
     curriculum = last["curriculum"]
     assert set(curriculum["w"]) == {"collision", "goal"}
-    expected_tasks = {"prefvec_d": 6, "prefvec_s": 6, "fastrl": 1, "prefvec_d_per": 6}[variant]
     assert last["config"]["curriculum_mode"] == {"prefvec_s": "static", "fastrl": "none"}.get(variant, "dynamic")
     assert last["config"]["priority"] == ("unweighted" if variant == "prefvec_d_per" else "weighted")
-    assert 0 <= curriculum["task"] < expected_tasks
+    # 300 episodes over 6 tasks: a switch is due every 50 episodes, and one training step samples
+    # 2 × 16 steps (a few episodes), so at the budget the run is in its last task; FastRL has one.
+    assert curriculum["task"] == (0 if variant == "fastrl" else 5)
+    assert curriculum["w"] == {"collision": -1000.0, "goal": 1.0}  # the last task is always w_T
     if variant == "fastrl":
-        assert curriculum["w"] == {"collision": -1000.0, "goal": 1.0} and math.isnan(curriculum["changed_fraction"])
+        assert math.isnan(curriculum["changed_fraction"])

@@ -38,7 +38,7 @@ def only_trial_dir(storage: Path) -> Path:
 def test_console_script_trains_dqn_and_writes_results_and_a_checkpoint(tmp_path):
     prefvec = Path(sys.executable).parent / "prefvec"
     completed = subprocess.run(
-        [str(prefvec), "train", "--env", "gridworld", "--algo", "dqn", "--episodes", "450", "--seed", "3",
+        [str(prefvec), "train", "--env", "gridworld", "--algo", "dqn", "--episodes", "500", "--seed", "3",
          "--storage", str(tmp_path), "--eval-interval", "100", "--eval-episodes", "10"],
         capture_output=True, text=True, timeout=400,
     )
@@ -50,15 +50,25 @@ def test_console_script_trains_dqn_and_writes_results_and_a_checkpoint(tmp_path)
         rows = list(csv.DictReader(handle))
     assert set(COMMON_KEYS) <= set(rows[0])
     last = rows[-1]
-    assert int(last["episodes_total"]) >= 450
-    assert all(int(a["episodes_total"]) < 450 for a in rows[:-1])  # stopped at the first iteration past it
-    assert 0.0 <= float(last["collision_rate"]) <= 1.0 and 0.0 <= float(last["success_rate"]) <= 1.0
+    assert int(last["episodes_total"]) >= 500
+    assert all(int(a["episodes_total"]) < 500 for a in rows[:-1])  # stopped at the first iteration past it
+    # GridWorld's return under w_T is -1000 for a collision, 1 for the goal, 0 otherwise: the mean
+    # return and the outcome rates, counted apart over the same episodes, must agree.
+    for row in rows:
+        for prefix in ("", "eval/"):
+            assert float(row[f"{prefix}episode_return_mean"]) == pytest.approx(
+                -1000.0 * float(row[f"{prefix}collision_rate"]) + float(row[f"{prefix}success_rate"]))
     assert int(last["eval/num_episodes"]) == 10
     assert int(last["eval/at_episodes"]) == int(last["episodes_total"])  # final evaluation at the budget
     results = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
     assert results[-1]["config"]["seed"] == 3
     assert "prefvec_episode_outcomes" not in results[-1]["env_runners"]
-    assert results[-1]["learners"]["default_policy"]["qf_loss"] >= 0  # 450 episodes pass learning start
+    # The paper's replay ratio: no update before 1,280 sampled steps, then 10 updates per 20-step
+    # episode, i.e. 0.5 per env step, made as 4 per 8-step fragment from the fragment that reaches 1,280.
+    trained = [(r["env_steps_total"], r.get("learners", {}).get("default_policy", {})) for r in results]
+    assert all("num_module_steps_trained_lifetime" not in learner for steps, learner in trained if steps < 1280)
+    steps, learner = trained[-1]
+    assert steps > 1280 and learner["num_module_steps_trained_lifetime"] == 128 * 0.5 * (steps - 1280 + 8)
     checkpoints = sorted(trial.glob("checkpoint_*"))
     assert checkpoints and (checkpoints[-1] / "algorithm_state.pkl").exists()
 

@@ -1,13 +1,15 @@
 """Every tuned example runs a known (env, algorithm) at the paper's budget and documents itself."""
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
 
 from rllib_prefvec.registry import ALGORITHMS, ENVS
 
-TUNED_EXAMPLES = Path(__file__).resolve().parents[1] / "tuned_examples"
+REPOSITORY = Path(__file__).resolve().parents[1]
+TUNED_EXAMPLES = REPOSITORY / "tuned_examples"
 PAPER_BUDGET_EPISODES = {"gridworld": 20_000, "intersection": 90_000, "merge": 300_000}
 EXPECTED = {f"{env}_{algo}" for env in ("intersection", "merge") for algo in ("prefvec_d", "prefvec_s", "dqn")} | {
     f"gridworld_{algo}" for algo in ("prefvec_d", "prefvec_s", "fastrl", "dqn")}
@@ -32,6 +34,35 @@ def test_example_names_its_env_and_algorithm_at_the_paper_budget(name):
     assert ast.literal_eval(call["default_episodes"]) == PAPER_BUDGET_EPISODES[env]
     assert "How to run" in call["docstring"] and "Results to expect" in call["docstring"]
     assert "RESULTS_" not in call["docstring"]
+
+
+DOC_REFERENCE = re.compile(r"docs/[\w-]+\.md")
+DATE = re.compile(r"\d{4}-\d{2}-\d{2}")
+# The numbers a reader would look up: decimals (rates, minutes) and counts with thousands separators.
+QUOTED_NUMBER = re.compile(r"(?<![\d.,])(\d+\.\d+|\d{1,3}(?:,\d{3})+)(?![\d])")
+
+
+def quoted_numbers(text: str) -> set[str]:
+    return set(QUOTED_NUMBER.findall(DATE.sub(" ", text)))
+
+
+def test_quoted_numbers_are_found_the_way_a_reader_reads_them():
+    text = "on 2026-12-15, success 0.58 at 4,524-5,009 episodes of 20,000 (3 seeds, 16-20 min, 1.000)"
+    assert quoted_numbers(text) == {"0.58", "4,524", "5,009", "20,000", "1.000"}
+
+
+@pytest.mark.parametrize("path", sorted(TUNED_EXAMPLES.glob("*.py")), ids=lambda p: p.stem)
+def test_every_number_in_results_to_expect_is_in_the_doc_it_names(path):
+    docstring = ast.get_docstring(ast.parse(path.read_text()))
+    results = docstring.split("Results to expect", 1)[1]
+    numbers = quoted_numbers(results)
+    named = sorted(set(DOC_REFERENCE.findall(results)))
+    if not numbers:
+        return
+    assert named, f"{path.name} quotes {sorted(numbers)} but names no docs/ result they come from"
+    docs = " ".join((REPOSITORY / doc).read_text() for doc in named)
+    stale = sorted(n for n in numbers if n not in docs)
+    assert not stale, f"{path.name} quotes numbers that {named} do not hold: {stale}"
 
 
 @pytest.mark.integration

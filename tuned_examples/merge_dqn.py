@@ -8,12 +8,10 @@ prioritized replay of 500,000 (baselines/rllib_baselines.py: dqn_config).
 How to run (the paper's budget is 300,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/merge_dqn.py [--episodes 300000] [--seed 0] [--num-env-runners 2]
 
-Results to expect: not measured at the paper's budget (300,000 episodes: ~7 h of sampling with
-2 env runners here, docs/performance.md). Measured 2026-12-13, with the defaults of that day (time limit bootstrapped, target sync every
-10 env steps), on the 2-core machine, 600
-episodes, seed 0, 0 env runners (`prefvec compare`, 5.1 min): final evaluation (20 episodes)
-success 0.00, collisions 0.00; the best round, early on, reached success 0.70 (the ego's random
-initial speed carries it through, as the paper notes for DQN's non-zero rewards).
+Results to expect: not measured with the current defaults (terminal time limit, the published
+code's settings), and never at the paper's budget (300,000 episodes: ~7 h of sampling with 2 env
+runners here, docs/performance.md). Only 8-episode smoke runs were made
+(tests/test_driving_training_integration.py): they train and evaluate.
 """
 
 import sys

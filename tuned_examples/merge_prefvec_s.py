@@ -17,12 +17,10 @@ The config this runs (rllib_prefvec/variants.py), with the paper's defaults (§V
 How to run (the paper's budget is 300,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/merge_prefvec_s.py [--episodes 300000] [--seed 0] [--num-env-runners 2]
 
-Results to expect: not measured at the paper's budget (300,000 episodes: ~7 h of sampling
-with 2 env runners plus ~6 h of learning here, docs/performance.md). Measured 2026-12-13 with the
-defaults of that day (time limit bootstrapped; the earlier PrefVeC settings of
-docs/results-gridworld.md's history), on the 2-core machine, 600 episodes, seed 0, 0 env runners (`prefvec compare`, 3.1 min): final
-evaluation (20 episodes) success 0.00, collisions 0.05; best round success 0.50. Far too short
-to judge against the paper.
+Results to expect: not measured with the current defaults (terminal time limit, the published
+code's settings), and never at the paper's budget (300,000 episodes: ~7 h of sampling with 2 env
+runners plus ~6 h of learning here, docs/performance.md). Only 8-episode smoke runs were made
+(tests/test_driving_training_integration.py): they train and evaluate.
 """
 
 import sys
