@@ -2,7 +2,8 @@
 
 ``prefvec train --env gridworld --algo dqn --episodes 2000`` runs one Tune experiment;
 ``prefvec compare --env gridworld --algos prefvec_d,dqn --seeds 3 --episodes 3000`` runs several
-algorithms x seeds as one. Arguments
+algorithms x seeds as one; ``prefvec report`` tabulates and plots a comparison, and ``prefvec
+evaluate CHECKPOINT --w -1000,1`` runs a trained PrefVeC library under any preference. Arguments
 are checked against the registries before Ray is imported, so a typo costs milliseconds.
 Exit codes: 0 done, 1 the trial failed, 2 bad input.
 """
@@ -97,7 +98,44 @@ def build_parser() -> argparse.ArgumentParser:
     report = commands.add_parser("report", help="tables (markdown, CSV) and plots of a comparison experiment")
     report.add_argument("experiment", help="the experiment folder `prefvec compare` printed")
     report.add_argument("--out", default=None, help="output folder (default: <experiment>/report)")
+
+    evaluate = commands.add_parser("evaluate", help="run a trained PrefVeC library under any preference w (GPE + GPI)")
+    evaluate.add_argument("checkpoint", help="a PrefVeC checkpoint folder, or the trial folder holding it")
+    evaluate.add_argument("--w", action="append", type=_preference, default=None,
+                          help="a preference, comma-separated (e.g. -1000,1); repeat for several (default w_T)")
+    evaluate.add_argument("--episodes", type=_positive_int, default=100, help="episodes per (w, policy) (default 100)")
+    evaluate.add_argument("--seed", type=_non_negative_int, default=None,
+                          help="env seed (default the trial's: it replays the trial's first evaluation round)")
+    evaluate.add_argument("--policy", default="gpi",
+                          help="comma-separated: gpi (all trained heads), last (the last head), task:K (default gpi)")
+    evaluate.add_argument("--render", choices=("ansi", "rgb_array"), default=None,
+                          help="ansi: print the first episodes' frames (GridWorld); rgb_array: with --video")
+    evaluate.add_argument("--video", default=None, help="write the first episodes to this .gif or .mp4")
+    evaluate.add_argument("--video-episodes", type=_positive_int, default=3, help="episodes recorded (default 3)")
     return parser
+
+
+def _preference(text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from rllib_prefvec.evaluate import evaluate, format_table
+
+    policies = [name.strip() for name in args.policy.split(",") if name.strip()]
+    try:
+        result = evaluate(args.checkpoint, w=args.w, episodes=args.episodes, seed=args.seed, policies=policies,
+                          video=args.video, video_episodes=args.video_episodes, render=args.render)
+    except ValueError as error:
+        print(f"prefvec evaluate: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(format_table(result))
+    if args.video:
+        print(f"prefvec evaluate: wrote {args.video}")
+    return EXIT_OK
 
 
 def _report(args: argparse.Namespace) -> int:
@@ -213,15 +251,26 @@ def _train(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _attach_preference_values(argv: Sequence[str]) -> list[str]:
+    """``--w -1000,1`` as ``--w=-1000,1``: argparse reads a value starting with '-' as an option."""
+    argv, joined = list(argv), []
+    while argv:
+        token = argv.pop(0)
+        joined.append(f"--w={argv.pop(0)}" if token == "--w" and argv else token)
+    return joined
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``prefvec`` console script."""
-    args = build_parser().parse_args(argv)
+    args = build_parser().parse_args(_attach_preference_values(sys.argv[1:] if argv is None else argv))
     if args.command == "train":
         return _train(args)
     if args.command == "compare":
         return _compare(args)
     if args.command == "report":
         return _report(args)
+    if args.command == "evaluate":
+        return _evaluate(args)
     raise AssertionError(f"unhandled command {args.command}")
 
 
