@@ -5,16 +5,17 @@ maths modules stay fast to import and test.
 """
 
 from rllib_prefvec import envs  # noqa: F401  (registers the gymnasium envs)
+from rllib_prefvec.library_evaluation import evaluate
 
 __version__ = "0.1.0"
 
-__all__ = ["PrefVeC", "PrefVeCConfig"]
+__all__ = ["PrefVeC", "PrefVeCConfig", "evaluate"]
 
 
 def __getattr__(name: str):
     # PrefVeC and PrefVeCConfig import Ray; load them on first use so that `import rllib_prefvec`
     # (and the pure maths modules under it) stay light.
-    if name in __all__:
+    if name in ("PrefVeC", "PrefVeCConfig"):
         from rllib_prefvec import prefvec
 
         return getattr(prefvec, name)

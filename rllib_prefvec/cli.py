@@ -123,7 +123,7 @@ def _preference(text: str) -> list[float]:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from rllib_prefvec.evaluate import evaluate, format_table
+    from rllib_prefvec.library_evaluation import evaluate, format_table
 
     policies = [name.strip() for name in args.policy.split(",") if name.strip()]
     try:

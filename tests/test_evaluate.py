@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rllib_prefvec.cli import EXIT_BAD_INPUT, EXIT_OK, _attach_preference_values, main
-from rllib_prefvec.evaluate import check_preference, check_video_path, find_checkpoint, policy_heads
+from rllib_prefvec.library_evaluation import check_preference, check_video_path, find_checkpoint, policy_heads
 from rllib_prefvec.video import COLOURS, CELL_PIXELS, VideoRecorder, ansi_to_image
 
 W_T = np.array([-1000.0, 1.0])
@@ -120,7 +120,7 @@ def hand_set_library(tmp_path_factory):
 
 @pytest.mark.integration
 def test_zero_shot_preferences_and_single_heads_act_as_their_values_say(hand_set_library):
-    from rllib_prefvec.evaluate import evaluate
+    from rllib_prefvec.library_evaluation import evaluate
 
     result = evaluate(hand_set_library, w=[[-1000.0, 1.0], [0.0, 1.0]], episodes=20, seed=0,
                       policies=["gpi", "task:0", "last"])
@@ -163,9 +163,9 @@ def test_the_trials_seed_replays_its_own_evaluation(tmp_path, capsys):
         (row,) = list(csv.DictReader(handle))
     assert int(row["eval/num_episodes"]) == 30
     assert 0 < float(row["eval/collision_rate"]) < 1 and float(row["eval/success_rate"]) > 0
-    from rllib_prefvec.evaluate import evaluate
+    import rllib_prefvec
 
-    (replayed,) = evaluate(trial, episodes=30)["rows"]  # w_T, GPI, the trial's seed
+    (replayed,) = rllib_prefvec.evaluate(trial, episodes=30)["rows"]  # w_T, GPI, the trial's seed
     assert replayed["success_rate"] == pytest.approx(float(row["eval/success_rate"]))
     assert replayed["collision_rate"] == pytest.approx(float(row["eval/collision_rate"]))
     assert replayed["return_mean"] == pytest.approx(float(row["eval/episode_return_mean"]))
