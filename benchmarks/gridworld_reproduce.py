@@ -67,10 +67,12 @@ def curriculum_of(trial_path: str) -> list[dict]:
 
 
 def final_evaluation(checkpoint: str, episodes: int, seed: int, time_limit: str = "terminal") -> dict:
-    """Success and collision rates of the checkpoint's greedy policy (GPI for PrefVeC) over fresh episodes.
+    """Success and collision rates of the checkpoint's greedy policy (GPI for PrefVeC) over ``episodes``.
 
     The published code ends its runs with a 1,000-episode evaluation; this draws them from one
-    seeded GridWorld (seed + 10**6, so none repeats a training or evaluation-round episode).
+    GridWorld seeded with seed + 10**6, the seed of RLlib's evaluation env runner: the episodes are
+    not training episodes, and their start states are those the evaluation rounds saw (GridWorld
+    has a few dozen distinct starts).
     """
     from ray.rllib.core import DEFAULT_MODULE_ID
     from ray.rllib.core.rl_module.rl_module import RLModule
