@@ -220,3 +220,23 @@ def test_same_seed_same_episode():
     np.testing.assert_array_equal(rollout(7), rollout(7))
     assert any(not np.array_equal(rollout(7), rollout(s)) for s in range(8, 20))
 
+
+
+def test_ansi_render_draws_the_map_and_the_agent_where_the_observation_has_it():
+    env = gym.make("prefvec/GridWorld-v0", render_mode="ansi")
+    obs, _ = env.reset(seed=3)
+    planes = obs.reshape(10, 10, 3)
+    for _ in range(2):
+        lines = env.render().splitlines()
+        assert len(lines) == 10 and all(len(line) == 10 for line in lines)
+        agent = tuple(np.argwhere(planes[:, :, 0] == 1)[0])
+        assert lines[agent[0]][agent[1]] == "@"
+        for (row, column), char in np.ndenumerate(np.array([list(line) for line in lines])):
+            if (row, column) != agent:
+                expected = "G" if planes[row, column, 2] else ("#" if planes[row, column, 1] else ".")
+                assert char == expected
+        obs, *_ = env.step(4)  # stay: the frame after a step shows the same cell
+        planes = obs.reshape(10, 10, 3)
+    plain = gym.make("prefvec/GridWorld-v0")
+    plain.reset(seed=3)
+    assert plain.render() is None  # no render mode, no frame

@@ -132,3 +132,13 @@ def test_same_seed_and_actions_give_the_same_observations():
 
     np.testing.assert_array_equal(run(3), run(3))
     assert not np.array_equal(run(3)[0], run(4)[0])
+
+
+def test_rgb_array_render_shows_the_scene_and_changes_as_it_moves():
+    env = gym.make("prefvec/Intersection-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    first = env.render()
+    assert first.dtype == np.uint8 and first.ndim == 3 and first.shape[2] == 3 and first.std() > 0
+    env.step(2)
+    assert not np.array_equal(env.render(), first)
+    env.close()

@@ -120,9 +120,32 @@ def test_without_clearing_the_optimizer_state_adam_would_move_the_finished_head(
     assert any(not torch.equal(a, b) for a, b in zip(frozen, head_parameters(learner, 0)))
 
 
+def target_equals_online(learner) -> bool:
+    module = learner.module[DEFAULT_MODULE_ID].unwrapped()
+    return all(torch.equal(p, q) for online, target in module.get_target_network_pairs()
+               for p, q in zip(online.parameters(), target.parameters()))
+
+
+def test_the_target_network_is_synced_every_n_gradient_steps_and_only_then():
+    config = (
+        PrefVeCConfig().environment(CHAIN_ID).curriculum(mode="none", budget_episodes=30)
+        .training(train_batch_size=16, target_network_update_freq=4)
+    )
+    config.validate()
+    learner = config.build_learner(env=gym.make(CHAIN_ID))
+    buffer = random_chain_episodes()
+    assert target_equals_online(learner)
+    synced_after = []
+    for step in range(1, 13):
+        update(learner, buffer, 1)  # one gradient step per call
+        if target_equals_online(learner):
+            synced_after.append(step)
+    assert synced_after == [4, 8, 12]
+
+
 def test_switch_task_syncs_the_target_network_and_sets_the_preference():
     learner = build_learner()
-    update(learner, random_chain_episodes(), 5)  # online drifts from target (sync every 10)
+    update(learner, random_chain_episodes(), 5)  # online drifts from target (sync every 100)
     learner.switch_task(1, [-0.5, 1.0])
     module = learner.module[DEFAULT_MODULE_ID].unwrapped()
     for online, target in module.get_target_network_pairs():

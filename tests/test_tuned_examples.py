@@ -80,3 +80,27 @@ def test_the_tune_run_sweep_example_runs_one_trial_per_rho(tmp_path):
     assert [row.split("|")[1].strip() for row in rows] == ["0.1", "0.5"]
     trials = [path for path in (tmp_path / "gridworld_rho_sweep").iterdir() if (path / "progress.csv").exists()]
     assert len(trials) == 2
+
+
+def test_tuned_example_main_passes_its_defaults_and_flags_to_run_training(monkeypatch, capsys):
+    from types import SimpleNamespace
+
+    from rllib_prefvec import harness
+
+    calls = []
+
+    def fake_run_training(**kwargs):
+        calls.append(kwargs)
+        return SimpleNamespace(trial_path="/somewhere/trial", error=None if len(calls) == 1 else RuntimeError("boom"))
+
+    monkeypatch.setattr(harness, "run_training", fake_run_training)
+    monkeypatch.setattr("sys.argv", ["gridworld_prefvec_d.py"])
+    assert harness.tuned_example_main(env="gridworld", algo="prefvec_d", default_episodes=20_000, description="x") == 0
+    assert calls[0] == {"env": "gridworld", "algo": "prefvec_d", "episodes": 20_000, "seed": 0, "num_env_runners": 0,
+                        "storage": "prefvec_results", "address": None}
+    assert "results: /somewhere/trial" in capsys.readouterr().out
+    monkeypatch.setattr("sys.argv", ["x.py", "--episodes", "50", "--seed", "2", "--num-env-runners", "2",
+                                     "--storage", "/tmp/s", "--address", "10.0.0.1:6379"])
+    assert harness.tuned_example_main(env="merge", algo="dqn", default_episodes=300_000, description="x") == 1
+    assert calls[1] == {"env": "merge", "algo": "dqn", "episodes": 50, "seed": 2, "num_env_runners": 2,
+                        "storage": "/tmp/s", "address": "10.0.0.1:6379"}
