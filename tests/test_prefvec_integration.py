@@ -257,3 +257,38 @@ def test_each_variant_trains_on_gridworld_with_two_env_runners(two_cpu_ray, tmp_
     assert curriculum["w"] == {"collision": -1000.0, "goal": 1.0}  # the last task is always w_T
     if variant == "fastrl":
         assert math.isnan(curriculum["changed_fraction"])
+
+
+@pytest.mark.parametrize("ratio, per_call", [({"updates_per_episode": 10}, 3), ({"updates_per_env_step": 0.5}, 10)])
+def test_updates_follow_the_replay_ratio_in_learner_calls_of_at_most_the_set_size(two_cpu_ray, ratio, per_call):
+    # One-step episodes: an episode is one env step. Learning starts once over the run (not per
+    # task) and nothing is caught up, so each training step does exactly what its new data owes.
+    config = (
+        PrefVeCConfig()
+        .environment(ONE_STEP_ID)
+        .curriculum(mode="none", budget_episodes=400)
+        .training(num_steps_sampled_before_learning_starts=16, train_batch_size=8, learning_starts_per_task=False,
+                  catch_up_updates=False, updates_per_learner_call=per_call, **ratio)
+        .env_runners(rollout_fragment_length=4)
+        .debugging(seed=0)
+    )
+    algo = config.build_algo()
+    calls = []
+    learn = algo._learn
+    algo._learn = lambda num_updates, env_steps: (calls.append(num_updates), learn(num_updates, env_steps))
+    learner = algo.learner_group._learner
+    try:
+        history = []
+        for _ in range(12):
+            calls.clear()
+            algo.training_step()
+            state = algo.curriculum_state()
+            history.append((state["env_steps_seen"], learner._gradient_steps, list(calls)))
+    finally:
+        algo.stop()
+    owed_per_step = 10 if "updates_per_episode" in ratio else 0.5
+    for (steps_before, updates_before, _), (steps, updates, made) in zip(history, history[1:]):
+        assert all(0 < n <= per_call for n in made)
+        if steps_before >= 16:  # learning had started before this step's data came in
+            assert updates - updates_before == pytest.approx(owed_per_step * (steps - steps_before), abs=1)
+    assert history[-1][1] > 0
