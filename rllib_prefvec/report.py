@@ -129,36 +129,61 @@ def plot_comparison(trials: list[Trial], env: str, path: Path) -> None:
     plt.close(figure)
 
 
+@dataclass
+class CurriculumLine:
+    """One seed's preference component over training episodes, and where its tasks switched."""
+
+    seed: int
+    component: str
+    episodes: np.ndarray
+    values: np.ndarray
+    switch_episodes: np.ndarray
+
+
+def curriculum_lines(trials: list[Trial], env: str) -> dict[str, list[CurriculumLine]]:
+    """Per PrefVeC algorithm on ``env``, each seed's moving preference components (all if none moves)."""
+    lines: dict[str, list[CurriculumLine]] = {}
+    for (group_env, algo), group in _groups(trials).items():
+        if group_env != env or "curriculum/task" not in group[0].progress:
+            continue
+        for trial in group:
+            progress = trial.progress
+            episodes = progress["episodes_total"].to_numpy()
+            tasks = progress["curriculum/task"].to_numpy()
+            switches = episodes[1:][np.diff(tasks) != 0]
+            weights = [c for c in progress.columns if c.startswith("curriculum/w/")]
+            moving = [c for c in weights if np.ptp(progress[c].to_numpy(dtype=float)) > 0]
+            for column in moving or weights:
+                lines.setdefault(algo, []).append(CurriculumLine(
+                    trial.seed, column.removeprefix("curriculum/w/"), episodes,
+                    progress[column].to_numpy(dtype=float), switches))
+    return lines
+
+
 def plot_curricula(trials: list[Trial], env: str, path: Path) -> bool:
-    """Each PrefVeC trial's active preference over training episodes, task switches marked.
+    """One panel per PrefVeC algorithm: each seed's active preference over episodes, switches marked.
 
     Returns False (and writes nothing) when the experiment has no PrefVeC trial for ``env``.
     """
-    curriculum_trials = [t for t in trials if t.env == env and "curriculum/task" in t.progress]
-    if not curriculum_trials:
+    lines = curriculum_lines(trials, env)
+    if not lines:
         return False
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, axes = plt.subplots(len(curriculum_trials), 1, sharex=True, squeeze=False,
-                                figsize=(7, 1.8 + 1.6 * len(curriculum_trials)))
-    for axis, trial in zip(axes[:, 0], curriculum_trials):
-        episodes = trial.progress["episodes_total"].to_numpy()
-        weights = [c for c in trial.progress.columns if c.startswith("curriculum/w/")]
-        moving = [c for c in weights if np.ptp(trial.progress[c].to_numpy(dtype=float)) > 0]
-        for column in moving or weights:  # the components the curriculum moves, else all (one task)
-            axis.step(episodes, trial.progress[column].to_numpy(dtype=float), where="post",
-                      label=column.removeprefix("curriculum/w/"))
-        tasks = trial.progress["curriculum/task"].to_numpy()
-        for switch in episodes[1:][np.diff(tasks) != 0]:
-            axis.axvline(switch, color="grey", linestyle=":", linewidth=1)
+    figure, axes = plt.subplots(len(lines), 1, sharex=True, squeeze=False, figsize=(7, 1.8 + 2.0 * len(lines)))
+    for axis, (algo, algo_lines) in zip(axes[:, 0], lines.items()):
+        for line in algo_lines:
+            drawn, = axis.step(line.episodes, line.values, where="post", label=f"seed {line.seed}: w_{line.component}")
+            at_switch = np.searchsorted(line.episodes, line.switch_episodes)
+            axis.plot(line.switch_episodes, line.values[at_switch], "o", color=drawn.get_color(), markersize=4)
         axis.set_yscale("symlog", linthresh=1.0)
-        axis.set_ylabel(f"{trial.algo}\nseed {trial.seed}", fontsize="small")
+        axis.set_ylabel(algo, fontsize="small")
         axis.grid(alpha=0.3)
         axis.legend(loc="lower left", fontsize="x-small")
-    axes[0, 0].set_title(f"{env}: active preference w per task (dotted: task switches)")
+    axes[0, 0].set_title(f"{env}: active preference w per task (dots: task switches)")
     axes[-1, 0].set_xlabel("training episodes")
     figure.tight_layout()
     figure.savefig(path, dpi=120)

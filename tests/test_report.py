@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from rllib_prefvec.cli import EXIT_BAD_INPUT, EXIT_OK, main
-from rllib_prefvec.report import load_trials, mean_curve, summary_table
+from rllib_prefvec.report import curriculum_lines, load_trials, mean_curve, summary_table
 
 
 def write_trial(experiment, algo, seed, at_episodes, success, collision, tasks=None):
@@ -45,6 +45,16 @@ def test_the_table_holds_the_hand_computed_numbers(experiment):
     # seed 0 first meets both thresholds at 200 episodes, seed 1 at 300
     assert table.loc["prefvec_d", "episodes to success ≥ 90% & collisions ≤ 2%"] == "250 ± 50"
     assert table.loc["prefvec_d", "wall time per run"] == "3.0 min"
+
+
+def test_curricula_are_one_panel_per_algorithm_with_each_seeds_moving_weight_and_switches(experiment):
+    write_trial(experiment, "prefvec_s", 0, [100, 200, 300], [0.0] * 3, [0.0] * 3, tasks=[0, 0, 1])
+    lines = curriculum_lines(load_trials(experiment), "gridworld")
+    assert list(lines) == ["prefvec_d", "prefvec_s"]  # DQN has no curriculum
+    assert [(line.seed, line.component) for line in lines["prefvec_d"]] == [(0, "collision"), (1, "collision")]
+    np.testing.assert_array_equal(lines["prefvec_d"][0].switch_episodes, [200, 300])
+    np.testing.assert_array_equal(lines["prefvec_d"][0].values, [0.0, -50.0, -1000.0])
+    np.testing.assert_array_equal(lines["prefvec_s"][0].switch_episodes, [300])
 
 
 def test_mean_curve_interpolates_seeds_onto_the_episodes_they_share():
