@@ -268,3 +268,18 @@ def test_batch_max_importance_weights_keep_the_ratios_and_peak_at_one_per_miniba
         chunk, reference = per_batch[start:start + 16], global_min[start:start + 16]
         assert chunk.max() == pytest.approx(1.0)
         np.testing.assert_allclose(chunk, reference / reference.max(), rtol=1e-6)
+
+
+def test_uniform_curriculum_states_are_each_stored_transitions_start_state_once():
+    from types import SimpleNamespace
+
+    from rllib_prefvec.prefvec import PrefVeC
+
+    buffer = PrioritizedEpisodeReplayBuffer(capacity=100)
+    buffer.add([counter_episode(3), counter_episode(5), counter_episode(1)])
+    host = SimpleNamespace(local_replay_buffer=buffer, _rng=np.random.default_rng(0))
+    every = PrefVeC._sample_buffer_observations(host, max_states=100)
+    # CounterEnv's observation is the step count: transitions start at s_0..s_{n-1}, never at s_n.
+    assert sorted(every[:, 0].tolist()) == sorted([0, 1, 2] + [0, 1, 2, 3, 4] + [0])
+    some = PrefVeC._sample_buffer_observations(host, max_states=4)
+    assert some.shape[0] == 4 and set(some[:, 0].tolist()) <= {0, 1, 2, 3, 4}
