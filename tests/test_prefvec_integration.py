@@ -292,3 +292,35 @@ def test_updates_follow_the_replay_ratio_in_learner_calls_of_at_most_the_set_siz
         if steps_before >= 16:  # learning had started before this step's data came in
             assert updates - updates_before == pytest.approx(owed_per_step * (steps - steps_before), abs=1)
     assert history[-1][1] > 0
+
+
+def test_a_learning_step_writes_the_learners_priorities_back_to_the_sampled_transitions(two_cpu_ray):
+    config = (
+        PrefVeCConfig()
+        .environment(CHAIN_ID)
+        .curriculum(mode="none", budget_episodes=400)
+        .training(num_steps_sampled_before_learning_starts=32, train_batch_size=8, updates_per_learner_call=2)
+        .debugging(seed=0)
+    )
+    algo = config.build_algo()
+    buffer = algo.local_replay_buffer
+    written = []
+    update = buffer.update_priorities
+
+    def spy(priorities, *args, **kwargs):
+        written.append((list(buffer._last_sampled_indices), np.asarray(priorities, dtype=float).copy()))
+        return update(priorities, *args, **kwargs)
+
+    buffer.update_priorities = spy
+    try:
+        while not written:
+            algo.training_step()
+    finally:
+        algo.stop()
+    alpha = config.replay_buffer_config["alpha"]
+    indices, priorities = written[-1]
+    assert len(indices) == len(priorities) in (8, 16)  # one learner call: 1 or 2 minibatches of 8
+    assert len(set(np.round(priorities, 6))) > 1  # TD errors, not one constant
+    last = dict(zip(indices, priorities))  # a transition drawn twice keeps its last priority
+    for index, priority in last.items():
+        assert buffer._sum_segment[index] == pytest.approx(priority ** alpha)
