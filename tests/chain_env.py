@@ -8,6 +8,10 @@ closed form (the tests solve psi = (I - gamma P_pi)^-1 Phi themselves).
 OneStepEnv: a bandit whose every episode is one step long (action 0 collides, action 1 reaches the
 goal), like an untrained GridWorld agent that walks off the path at once.
 
+TradeOffEnv: a one-step bandit whose goal costs a collision (action 0: phi = [1, 1]; action 1:
+phi = [0, 0]). Under w = [w_c, 1] action 0 is greedy while w_c > -1, so the dynamic rule's step from
+[0, 1] is exactly -1.
+
 CounterEnv: the observation is the step index t; the step out of state t emits phi = [t, 0] so a
 transition's phi can be told apart from its neighbours' (the alignment test).
 """
@@ -20,6 +24,7 @@ LEFT, RIGHT = 0, 1
 CHAIN_ID = "prefvec-test/Chain-v0"
 COUNTER_ID = "prefvec-test/Counter-v0"
 ONE_STEP_ID = "prefvec-test/OneStep-v0"
+TRADE_OFF_ID = "prefvec-test/TradeOff-v0"
 
 
 class ChainEnv(gym.Env):
@@ -74,6 +79,16 @@ class OneStepEnv(gym.Env):
         return np.ones(1, np.float32), float(phi @ self.target_preference), True, False, info
 
 
+class TradeOffEnv(OneStepEnv):
+    target_preference = np.array([-5.0, 1.0])
+
+    def step(self, action):
+        risky = action == 0
+        phi = np.array([1.0, 1.0] if risky else [0.0, 0.0], np.float32)
+        info = {"phi": phi, "is_collision": bool(risky), "is_success": False}
+        return np.ones(1, np.float32), float(phi @ self.target_preference), True, False, info
+
+
 class CounterEnv(gym.Env):
     feature_names = ("step", "unused")
     target_preference = np.array([1.0, -1.0])
@@ -92,7 +107,8 @@ class CounterEnv(gym.Env):
         return np.array([float(self.t)], np.float32), float(phi[0]), False, self.t >= 7, {"phi": phi}
 
 
-for env_id, entry_point, steps in [(CHAIN_ID, ChainEnv, 20), (COUNTER_ID, CounterEnv, None), (ONE_STEP_ID, OneStepEnv, None)]:
+for env_id, entry_point, steps in [(CHAIN_ID, ChainEnv, 20), (COUNTER_ID, CounterEnv, None), (ONE_STEP_ID, OneStepEnv, None),
+                                    (TRADE_OFF_ID, TradeOffEnv, None)]:
     if env_id not in gym.registry:
         gym.register(id=env_id, entry_point=entry_point, max_episode_steps=steps)
 

@@ -13,7 +13,7 @@ from ray.rllib.core import DEFAULT_MODULE_ID
 
 from rllib_prefvec import PrefVeC, PrefVeCConfig
 from rllib_prefvec.cli import EXIT_OK, main
-from tests.chain_env import CHAIN_ID, LEFT, ONE_STEP_ID, RIGHT, chain_successor_features
+from tests.chain_env import CHAIN_ID, LEFT, ONE_STEP_ID, RIGHT, TRADE_OFF_ID, chain_successor_features
 
 pytestmark = pytest.mark.integration
 
@@ -324,3 +324,33 @@ def test_a_learning_step_writes_the_learners_priorities_back_to_the_sampled_tran
     last = dict(zip(indices, priorities))  # a transition drawn twice keeps its last priority
     for index, priority in last.items():
         assert buffer._sum_segment[index] == pytest.approx(priority ** alpha)
+
+
+def test_a_dynamic_switch_takes_the_published_rules_step_on_the_finished_heads_successor_features(two_cpu_ray):
+    from rllib_prefvec.curriculum import next_preference_published
+
+    config = (
+        PrefVeCConfig()
+        .environment(TRADE_OFF_ID)
+        .curriculum(mode="dynamic", budget_episodes=450, max_tasks=3, state_sampling="uniform", num_states=10**6)
+        .training(num_steps_sampled_before_learning_starts=32, train_batch_size=8)
+        .debugging(seed=0)
+    )
+    algo = config.build_algo()
+    states = []
+    sample = algo._sample_buffer_observations
+    algo._sample_buffer_observations = lambda n: states.append(sample(n)) or states[-1]
+    try:
+        while algo.curriculum_state()["task"] == 0:
+            algo.training_step()
+        module = learner_module(algo)
+        with torch.no_grad():  # head 0 is frozen since the switch: the ψ the rule saw
+            psi = module.psi(torch.as_tensor(states[-1]))[0].numpy()
+        expected = next_preference_published(psi, np.array([0.0, 1.0]), np.array([-5.0, 1.0]), config.rho)
+        assert algo.curriculum_state()["preferences"][1] == pytest.approx(expected.tolist())
+        assert module.preferences[1].tolist() == pytest.approx(expected.tolist())
+        assert len(states[-1]) == algo.curriculum_state()["env_steps_seen"]  # every stored transition
+        # ψ(risky) ≈ [1, 1], ψ(safe) ≈ [0, 0]: the two actions tie at w_collision = -1.
+        assert expected[0] == pytest.approx(-1.0, abs=0.15) and expected[1] == 1.0
+    finally:
+        algo.stop()
