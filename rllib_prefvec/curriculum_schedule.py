@@ -2,7 +2,7 @@
 
 The algorithm asks ``due(episodes)`` after every training step; when a switch is due it hands
 ``next_preference(psi)`` the finished head's successor features on states from the task's buffer
-and records the switch with ``advance``. Budget split (docs/design.md, "Curriculum"): each of the K
+and records the switch with ``advance``. Budget split (docs/design.md, "The algorithm as run"): each of the K
 tasks gets ``budget / K`` episodes and the last one is always w_T. Once w_T is reached early,
 ``after_target="repeat"`` (the published code) trains it again as a new task at every remaining
 switch (head copied, fresh optimizer, ε restarted, buffer emptied); ``"stop"`` gives the final

@@ -69,3 +69,17 @@ def test_no_tracked_file_names_a_missing_file(path):
 
 def test_readme_links_the_design_notes():
     assert "docs/design.md" in (ROOT / "README.md").read_text()
+
+
+DESIGN_SECTION = re.compile(r'docs/design\.md(?:, | \()"([^"]+)"')
+
+
+def test_every_quoted_section_of_the_design_notes_is_a_heading_there():
+    headings = [line.lstrip("#").strip() for line in (ROOT / "docs" / "design.md").read_text().splitlines()
+                if line.startswith("## ")]
+    assert DESIGN_SECTION.findall('see docs/design.md, "Env contract" and docs/design.md ("Missing")') == [
+        "Env contract", "Missing"]
+    unknown = sorted({(str(path.relative_to(ROOT)), section) for path in tracked_text_files()
+                      for section in DESIGN_SECTION.findall(path.read_text(errors="replace"))
+                      if path != Path(__file__).resolve() and not any(h.startswith(section) for h in headings)})
+    assert not unknown, f"sections quoted but not in docs/design.md: {unknown}"
