@@ -59,6 +59,12 @@ def test_trains_on_the_driving_env(two_cpu_ray_with_sumo_cache, tmp_path, capsys
         # 8 episodes over 6 tasks: a switch is due every 1.33 episodes, at most one per training step.
         assert 1 <= last["curriculum"]["task"] <= 5
         assert len(last["curriculum"]["w"]) == (3 if env == "intersection" else 2)
+        # The trained library runs again under w_T outside Ray (`prefvec evaluate`'s smoke test).
+        import rllib_prefvec
+
+        (row,) = rllib_prefvec.evaluate(trial, episodes=2)["rows"]
+        assert row["episodes"] == 2 and row["collision_rate"] + row["success_rate"] <= 1.0
+        assert -1e-6 <= row["return_mean"] - collision_weight * row["collision_rate"] <= rest_bound
         if algo == "prefvec_s":  # the paper's static Merge curriculum
             collision_weights = [0.0, -2.0, -50.0, -1000.0, -5000.0, -1e6]
             assert last["curriculum"]["w"]["collision"] == collision_weights[last["curriculum"]["task"]]
