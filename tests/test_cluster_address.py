@@ -30,6 +30,15 @@ def accepts_connections(port: int) -> bool:
         return False
 
 
+def driver_connects(address: str) -> bool:
+    """Whether a Ray driver can join the cluster at ``address`` (tried in a fresh process)."""
+    probe = "import sys, ray; ray.init(address=sys.argv[1]); ray.shutdown()"
+    try:
+        return subprocess.run([sys.executable, "-c", probe, address], capture_output=True, timeout=60).returncode == 0
+    except subprocess.TimeoutExpired:
+        return False
+
+
 @pytest.fixture
 def head_node():
     """`ray start --head --block` as our own child process; terminating it stops what it started."""
@@ -41,15 +50,18 @@ def head_node():
          "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={temp_dir}"],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True,
     )
-    deadline = time.monotonic() + 60
+    address = f"127.0.0.1:{port}"
+    # The GCS port opens before the head's node has registered; on a loaded machine a driver that
+    # connects in between fails ("No node info found"), so wait until a driver can connect.
+    deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
-        if accepts_connections(port):
+        if accepts_connections(port) and driver_connects(address):
             break
-        time.sleep(0.5)
+        time.sleep(1.0)
     else:
         head.kill()
         pytest.fail(f"the Ray head node did not come up: {head.stdout.read()[-2000:]}")
-    yield f"127.0.0.1:{port}", head
+    yield address, head
     os.killpg(head.pid, signal.SIGTERM)
     head.wait(timeout=60)
     shutil.rmtree(temp_dir, ignore_errors=True)

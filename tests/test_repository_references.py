@@ -10,6 +10,7 @@ top-level folders (``rllib_prefvec/...``, ``docs/...``). Paths into other projec
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 from pathlib import Path
@@ -20,17 +21,25 @@ ROOT = Path(__file__).resolve().parent.parent
 OWN_FOLDERS = ("rllib_prefvec", "baselines", "benchmarks", "tuned_examples", "docs", "tests", ".ci")
 TEXT_SUFFIXES = {".py", ".md", ".toml", ".txt", ".cfg", ".ini", ".yaml", ".yml", ""}
 
-# Files the project's scripts write into a results folder, named in their docs.
-GENERATED = {"table.md"}
+# Files the project's commands write into a results folder, named in their docs and tests: the
+# reproduce script's table and `prefvec report`'s per-env tables.
+GENERATED = {"table.md", "gridworld.md", "intersection.md", "merge.md"}
 
 MARKDOWN_NAME = re.compile(r"(?<![\w./-])([\w./-]*[A-Za-z0-9_-]\.md)\b")
 OWN_PATH = re.compile(r"(?<![\w./-])((?:%s)/[\w./-]*[\w-])" % "|".join(re.escape(f) for f in OWN_FOLDERS))
 
 
-def tracked_text_files() -> list[Path]:
+def tracked_paths() -> list[Path]:
     listed = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True)
-    paths = [ROOT / line for line in listed.stdout.splitlines()]
-    return [p for p in paths if p.is_file() and (p.suffix in TEXT_SUFFIXES or p.name == "Makefile")]
+    return [ROOT / line for line in listed.stdout.splitlines()]
+
+
+TRACKED = set(tracked_paths())
+TRACKED_FOLDERS = {folder for path in TRACKED for folder in path.parents}
+
+
+def tracked_text_files() -> list[Path]:
+    return sorted(p for p in TRACKED if p.is_file() and (p.suffix in TEXT_SUFFIXES or p.name == "Makefile"))
 
 
 def references(text: str) -> set[str]:
@@ -41,11 +50,16 @@ def references(text: str) -> set[str]:
 
 
 def exists(reference: str, referrer: Path) -> bool:
-    """Whether ``reference`` names a file or folder from the root, beside ``referrer``, or as a name."""
-    if (ROOT / reference).exists() or (referrer.parent / reference).exists():
-        return True
+    """Whether ``reference`` names a tracked file or folder from the root, beside ``referrer``, or by name.
+
+    Only tracked files count: a results folder left in a checkout is not in a fresh clone.
+    """
+    for candidate in (ROOT / reference, referrer.parent / reference):
+        candidate = Path(os.path.normpath(candidate))
+        if candidate in TRACKED or candidate in TRACKED_FOLDERS:
+            return True
     if "/" not in reference:  # a bare name such as "README.md" may sit in any folder
-        return any(ROOT.glob(f"**/{reference}"))
+        return any(path.name == reference for path in TRACKED)
     return False
 
 
