@@ -313,10 +313,13 @@ def test_a_learning_step_writes_the_learners_priorities_back_to_the_sampled_tran
 
     buffer.update_priorities = spy
     try:
-        while not written:
+        for _ in range(200):  # 32 transitions to learning start, then every step learns
             algo.training_step()
+            if written:
+                break
     finally:
         algo.stop()
+    assert written, "no learning step wrote priorities back"
     alpha = config.replay_buffer_config["alpha"]
     indices, priorities = written[-1]
     assert len(indices) == len(priorities) in (8, 16)  # one learner call: 1 or 2 minibatches of 8
