@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from rllib_prefvec import registry
-from rllib_prefvec.cli import EXIT_OK, EXIT_TRIAL_FAILED, main
+from rllib_prefvec.cli import EXIT_BAD_INPUT, EXIT_OK, EXIT_TRIAL_FAILED, main
 from tests.broken_env import BROKEN_ID, BROKEN_MESSAGE
 
 pytestmark = pytest.mark.integration
@@ -71,6 +71,9 @@ def test_console_script_trains_dqn_and_writes_results_and_a_checkpoint(tmp_path)
     assert steps > 1280 and learner["num_module_steps_trained_lifetime"] == 128 * 0.5 * (steps - 1280 + 8)
     checkpoints = sorted(trial.glob("checkpoint_*"))
     assert checkpoints and (checkpoints[-1] / "algorithm_state.pkl").exists()
+    # A DQN checkpoint has no successor features for `prefvec evaluate` to re-weight.
+    evaluated = subprocess.run([str(prefvec), "evaluate", str(trial)], capture_output=True, text=True, timeout=120)
+    assert evaluated.returncode == EXIT_BAD_INPUT and "is a DQN checkpoint, not a PrefVeC one" in evaluated.stderr
 
 
 def test_two_env_runners_train_on_a_two_cpu_ray(two_cpu_ray, tmp_path, capsys):
