@@ -14,12 +14,12 @@ The config this runs (rllib_prefvec/variants.py), with the paper's defaults (§V
 How to run (the paper's budget is 20,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/gridworld_prefvec_d.py [--episodes 20000] [--seed 0] [--num-env-runners 2]
 
-Results to expect (measured 2026-12-15, 2-core machine, seeds 0-2, the first 6,000 episodes of
-the 20,000-episode run, 16-20 min each with three runs sharing the cores;
-docs/results-gridworld.md): every seed reaches evaluation success >= 0.98 with 0 collisions by
-4,524-5,009 episodes and holds it; a 1,000-episode evaluation at 6,000 episodes solves 1.000 with
-0.000 collisions in every seed. Curricula w_collision 0 -> -573 / -250 / -1000 -> -1000 (the paper:
-three tasks, the middle one at -397 ... -480).
+Results to expect (measured 2026-12-15, 2-core machine, seeds 0-2 at the paper's 20,000-episode
+budget, 74-153 min each with other runs sharing the cores; docs/results-gridworld.md): every seed
+reaches evaluation success >= 0.98 with 0 collisions by 4,518-5,009 episodes and holds it in every
+later round to 20,000; a 1,000-episode evaluation of the final checkpoint solves 1.000 with 0.000
+collisions in every seed. Curricula w_collision 0 -> -573 / -250 / -1000 -> -1000, then w_T again
+(the paper: three tasks, the middle one at -397 ... -480).
 """
 
 import sys

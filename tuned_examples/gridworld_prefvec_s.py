@@ -14,11 +14,11 @@ The config this runs (rllib_prefvec/variants.py), with the paper's defaults (§V
 How to run (the paper's budget is 20,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/gridworld_prefvec_s.py [--episodes 20000] [--seed 0] [--num-env-runners 2]
 
-Results to expect (measured 2026-12-15, 2-core machine, seeds 0-2, the first 6,000 episodes of
-the 20,000-episode run; docs/results-gridworld.md): seeds 0 and 1 reach evaluation success >= 0.98
-with 0 collisions at 4,019 and 5,006 episodes and hold it (1,000-episode evaluation at 6,000:
-1.000 / 0.000); seed 2 stays at 0.58 success with 0 collisions up to 6,000 episodes, while the
-static list is still at its second task (w_collision = -2). Later episodes not measured yet.
+Results to expect (measured 2026-12-15, 2-core machine, seeds 0-2 at the paper's 20,000-episode
+budget; docs/results-gridworld.md): evaluation success >= 0.98 with 0 collisions from 5,004, 5,006
+and 6,503 episodes on (seed 2 while still in its second task, w_collision = -2), held in every
+later round to 20,000; a 1,000-episode evaluation of the final checkpoint: 1.000 / 0.000 in every
+seed.
 """
 
 import sys
