@@ -181,6 +181,8 @@ def evaluate(checkpoint: str | Path, w: Sequence[float] | Sequence[Sequence[floa
     """
     if episodes < 1:
         raise ValueError(f"episodes must be >= 1; got {episodes}")
+    if not policies:
+        raise ValueError(f"name at least one policy: {POLICY_HELP}")
     video = check_video_path(video)
     library = load_library(checkpoint)
     preferences = [None] if w is None else ([w] if np.ndim(w) == 1 else list(w))

@@ -55,6 +55,7 @@ def test_a_negative_preference_is_read_as_a_value_not_an_option():
 @pytest.mark.parametrize("argv, message", [
     (["--episodes", "5"], "not a PrefVeC checkpoint"),
     (["--w", "1,x"], "comma-separated numbers"),
+    (["--policy", ","], "name at least one policy"),
 ])
 def test_bad_input_is_one_line_and_exit_2_with_nothing_written(tmp_path, capsys, argv, message):
     try:
