@@ -96,7 +96,6 @@ class PrefVeCTorchLearner(TorchLearner):
         )
         # The published buffer stores (|e| + 0.01)^α, so no transition's priority reaches zero.
         priorities = sf_priorities(td, w, mode=config.priority) + config.priority_epsilon
-        self._gradient_steps += 1
         # RLlib's replay-buffer update reads the priorities from where DQN logs its TD errors.
         self.metrics.log_value(key=(module_id, TD_ERROR_KEY), value=priorities, reduce="item_series")
         self.metrics.log_dict(
@@ -120,11 +119,16 @@ class PrefVeCTorchLearner(TorchLearner):
         self.register_optimizer(module_id=module_id, optimizer=optimizer, params=params, lr_or_lr_schedule=config.lr)
 
     @override(TorchLearner)
-    def after_gradient_based_update(self, *, timesteps: Dict[str, Any]) -> None:
-        """Hard-syncs the target network every ``target_network_update_freq`` gradient steps."""
-        super().after_gradient_based_update(timesteps=timesteps)
-        interval = self.config.target_network_update_freq
-        if self._gradient_steps - self._gradient_steps_at_last_sync >= interval:
+    def apply_gradients(self, gradients_dict) -> None:
+        """One optimizer step, then a hard target sync if ``target_network_update_freq`` steps have passed.
+
+        Counted per gradient step rather than per ``update()`` call (RLlib's
+        ``after_gradient_based_update``), so "every N updates" holds for any number of minibatches
+        per call.
+        """
+        super().apply_gradients(gradients_dict)
+        self._gradient_steps += 1
+        if self._gradient_steps - self._gradient_steps_at_last_sync >= self.config.target_network_update_freq:
             self.sync_target_networks()
             self._gradient_steps_at_last_sync = self._gradient_steps
 

@@ -143,6 +143,38 @@ def test_the_target_network_is_synced_every_n_gradient_steps_and_only_then():
     assert synced_after == [4, 8, 12]
 
 
+def test_the_target_sync_counts_gradient_steps_not_learner_calls():
+    # Three calls of two minibatches each with a sync every 3 steps: the syncs fall after steps 3
+    # and 6, the first one in the middle of the second call.
+    config = (
+        PrefVeCConfig().environment(CHAIN_ID).curriculum(mode="none", budget_episodes=30)
+        .training(train_batch_size=16, target_network_update_freq=3)
+    )
+    config.validate()
+    learner = config.build_learner(env=gym.make(CHAIN_ID))
+    buffer = random_chain_episodes()
+    synced_at, online_at_sync = [], []
+    sync = learner.sync_target_networks
+
+    def recording_sync():
+        synced_at.append(learner._gradient_steps)
+        sync()
+        module = learner.module[DEFAULT_MODULE_ID].unwrapped()
+        online_at_sync.append([p.clone() for online, _ in module.get_target_network_pairs() for p in online.parameters()])
+
+    learner.sync_target_networks = recording_sync
+    for _ in range(3):
+        learner.update(episodes=buffer.sample(num_items=32, n_step=1, include_infos=True), minibatch_size=16,
+                       num_epochs=1, shuffle_batch_per_epoch=False, timesteps={"num_env_steps_sampled_lifetime": 0})
+    assert learner._gradient_steps == 6
+    assert synced_at == [3, 6]
+    # The target holds the weights of step 6, not of the call's start.
+    module = learner.module[DEFAULT_MODULE_ID].unwrapped()
+    target = [p for _, target in module.get_target_network_pairs() for p in target.parameters()]
+    assert all(torch.equal(p, q) for p, q in zip(target, online_at_sync[-1]))
+    assert not all(torch.equal(p, q) for p, q in zip(online_at_sync[0], online_at_sync[-1]))
+
+
 def test_switch_task_syncs_the_target_network_and_sets_the_preference():
     learner = build_learner()
     update(learner, random_chain_episodes(), 5)  # online drifts from target (sync every 100)
