@@ -11,7 +11,7 @@ Each env (docs/design.md, "Env contract") is exposed to OmniSafe 0.5.0 as a cons
 Cost limit: OmniSafe compares its ``cost_limit`` with the mean episode cost (its ``Metrics/EpCost``,
 a 50-episode moving average). With the cost above, the mean episode cost *is* the collision rate,
 so ``DEFAULT_COST_LIMIT = 0.02`` expected collisions per episode means "at most 2% of episodes
-end in a collision" (the paper's success criterion, ``rllib_prefvec.results.COLLISION_THRESHOLD``).
+end in a collision" (the paper's success criterion, ``rllib_prefvec.harness.results.COLLISION_THRESHOLD``).
 
 The time limit is each env's own (terminal by default, as for every other algorithm; the env's
 ``time_limit="truncate"`` makes it a truncation), so OmniSafe's ``TimeLimit`` wrapper is switched off. Every finished episode's outcome
@@ -35,7 +35,7 @@ import numpy as np
 
 import rllib_prefvec.envs  # noqa: F401  (registers the prefvec gymnasium ids)
 from rllib_prefvec.envs.time_limit import make_with_time_limit
-from rllib_prefvec.registry import ENVS, EnvEntry
+from rllib_prefvec.harness.registry import ENVS, EnvEntry
 
 COLLISION_FEATURE = "collision"
 ORDINAL_THRESHOLD = 1.0 / 3.0

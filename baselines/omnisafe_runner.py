@@ -19,7 +19,7 @@ Records (all numeric, except ``omnisafe/log_dir``): ``epoch``, ``episodes_total`
 ``episode_len_mean``; OmniSafe's own 50-episode moving averages ``omnisafe/EpRet``, ``omnisafe/EpCost``,
 ``omnisafe/EpLen``; the deterministic policy's latest evaluation ``eval/collision_rate``,
 ``eval/success_rate``, ``eval/episode_return_mean``, ``eval/num_episodes``, ``eval/at_episodes``
-(repeated between rounds, NaN / -1 before the first, as ``rllib_prefvec.metrics_callback`` does);
+(repeated between rounds, NaN / -1 before the first, as ``rllib_prefvec.harness.metrics_callback`` does);
 ``time_total_s``, ``worker_pid`` and ``done`` (True on the last record).
 """
 

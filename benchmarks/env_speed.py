@@ -20,7 +20,7 @@ import gymnasium as gym
 import numpy as np
 
 import rllib_prefvec  # noqa: F401  (registers the envs)
-from rllib_prefvec.registry import ENVS
+from rllib_prefvec.harness.registry import ENVS
 
 RAW_ENVS = ("gridworld", "intersection", "merge")
 SAMPLED_ENVS = ("intersection", "merge")
@@ -46,7 +46,7 @@ def raw_steps_per_s(gym_id: str, seconds: float, seed: int = 0) -> tuple[float, 
 
 def sampling_steps_per_s(env_name: str, num_env_runners: int, steps_per_runner: int) -> float:
     """RLlib env-runner sampling throughput with ``num_env_runners`` remote runners."""
-    from rllib_prefvec.harness import TrialSettings, build_algorithm_config
+    from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
 
     settings = TrialSettings(env=ENVS[env_name], episodes=10**9, num_env_runners=num_env_runners,
                              num_cpus_per_env_runner=min(1.0, 2.0 / num_env_runners))

@@ -31,9 +31,9 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from rllib_prefvec.harness import run_training
-from rllib_prefvec.registry import get_algorithm
-from rllib_prefvec.results import episodes_to_threshold, evaluation_rounds, load_progress, mean_std
+from rllib_prefvec.harness.training import run_training
+from rllib_prefvec.harness.registry import get_algorithm
+from rllib_prefvec.harness.results import episodes_to_threshold, evaluation_rounds, load_progress, mean_std
 
 PREFVEC_ALGOS = ("prefvec_d", "prefvec_s", "fastrl", "prefvec_d_per")
 

@@ -24,8 +24,8 @@ import numpy as np
 import torch
 
 from rllib_prefvec.curriculum import next_preference
-from rllib_prefvec.prefvec_loss import successor_features_td_loss
-from rllib_prefvec.successor_features_module import SuccessorFeaturesTorchModule
+from rllib_prefvec.algorithm.prefvec_loss import successor_features_td_loss
+from rllib_prefvec.algorithm.successor_features_module import SuccessorFeaturesTorchModule
 
 BATCH = 128
 OBS, ACTIONS, FEATURES = 300, 5, 2
@@ -38,8 +38,8 @@ def rllib_throughput(algo_name: str, seconds: float) -> dict[str, float]:
     from baselines.rllib_baselines import dqn_config
     from rllib_prefvec import PrefVeCConfig
     from rllib_prefvec.envs.tune_registration import register_tune_env
-    from rllib_prefvec.harness import TrialSettings
-    from rllib_prefvec.registry import ENVS
+    from rllib_prefvec.harness.training import TrialSettings
+    from rllib_prefvec.harness.registry import ENVS
 
     ray.init(num_cpus=2, include_dashboard=False, ignore_reinit_error=True)
     env_id = register_tune_env("prefvec/GridWorld-v0")

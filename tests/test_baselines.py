@@ -6,8 +6,8 @@ from ray.rllib.algorithms.dqn.dqn import calculate_rr_weights
 import numpy as np
 
 from baselines.rllib_baselines import PAPER_BATCH_SIZE, ROLLOUT_FRAGMENT_LENGTH, dqn_config, ppo_config, sac_config
-from rllib_prefvec.harness import TrialSettings
-from rllib_prefvec.registry import ENVS
+from rllib_prefvec.harness.training import TrialSettings
+from rllib_prefvec.harness.registry import ENVS
 
 
 @pytest.mark.parametrize("num_env_runners", [0, 1, 2, 4])
@@ -104,7 +104,7 @@ def test_ppo_and_sac_use_the_paper_network():
 @pytest.mark.parametrize("algo", ["prefvec_d", "dqn", "ppo", "sac"])
 @pytest.mark.parametrize("time_limit", ["terminal", "truncate"])
 def test_every_rllib_algorithm_gets_the_same_time_limit_for_training_and_evaluation(algo, time_limit):
-    from rllib_prefvec.harness import build_algorithm_config
+    from rllib_prefvec.harness.training import build_algorithm_config
 
     settings = TrialSettings(env=ENVS["merge"], episodes=10, time_limit=time_limit)
     config = build_algorithm_config(algo, settings)
@@ -113,7 +113,7 @@ def test_every_rllib_algorithm_gets_the_same_time_limit_for_training_and_evaluat
 
 
 def test_omnisafe_trials_get_the_time_limit_as_env_config(monkeypatch):
-    from rllib_prefvec import compare
+    from rllib_prefvec.harness import compare
 
     seen = {}
 

@@ -6,8 +6,8 @@ import sys
 
 import pytest
 
-from rllib_prefvec.cli import EXIT_BAD_INPUT, main
-from rllib_prefvec.cluster import cpus_per_env_runner
+from rllib_prefvec.harness.cli import EXIT_BAD_INPUT, main
+from rllib_prefvec.harness.cluster import cpus_per_env_runner
 
 
 def closed_port() -> int:
@@ -50,7 +50,7 @@ def test_bad_input_exits_2_with_one_line_before_ray_starts(args, message, capsys
 
 def test_console_script_reports_bad_input_without_importing_ray():
     probe = (
-        "import sys; from rllib_prefvec.cli import main; code = main(['train', '--env', 'x', '--algo', 'dqn', "
+        "import sys; from rllib_prefvec.harness.cli import main; code = main(['train', '--env', 'x', '--algo', 'dqn', "
         "'--episodes', '1']); assert 'ray' not in sys.modules, 'ray was imported'; sys.exit(code)"
     )
     completed = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
@@ -77,7 +77,7 @@ def test_env_runners_for_an_omnisafe_algorithm_are_refused(capsys):
 def test_run_training_rejects_a_stop_past_the_budget_before_ray_starts(tmp_path):
     import sys as _sys
 
-    from rllib_prefvec.harness import run_training
+    from rllib_prefvec.harness.training import run_training
 
     with pytest.raises(ValueError, match=r"stop_episodes must be in \[1, episodes=10\]; got 20"):
         run_training(env="gridworld", algo="prefvec_d", episodes=10, stop_episodes=20, storage=tmp_path)

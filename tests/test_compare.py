@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from rllib_prefvec.cli import EXIT_BAD_INPUT, EXIT_OK, main
-from rllib_prefvec.compare import trial_metrics
+from rllib_prefvec.harness.cli import EXIT_BAD_INPUT, EXIT_OK, main
+from rllib_prefvec.harness.compare import trial_metrics
 from rllib_prefvec.envs.gridworld import GridWorldEnv
 
 REPOSITORY = Path(__file__).resolve().parents[1]
@@ -85,7 +85,7 @@ def test_rllib_prefvec_and_omnisafe_trials_run_in_one_experiment_with_the_common
 
 RUN_ON_ONE_CPU = textwrap.dedent("""
     import sys, ray
-    from rllib_prefvec.compare import run_comparison
+    from rllib_prefvec.harness.compare import run_comparison
     ray.init(num_cpus=1, include_dashboard=False)  # one trial at a time: a known order
     run_comparison(env="gridworld", algos=["prefvec_d", "dqn"], seeds=[0], episodes=int(sys.argv[2]),
                    storage=sys.argv[1], eval_episodes=2, resume=sys.argv[3] == "resume", progress_interval_s=1)

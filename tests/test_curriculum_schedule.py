@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from rllib_prefvec.curriculum_schedule import CurriculumSchedule, changed_action_fraction
+from rllib_prefvec.curriculum.schedule import CurriculumSchedule, changed_action_fraction
 
 W_T = np.array([-1000.0, 1.0])
 

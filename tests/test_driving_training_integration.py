@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from rllib_prefvec.cli import EXIT_OK, main
+from rllib_prefvec.harness.cli import EXIT_OK, main
 from tests.test_training_integration import only_trial_dir
 
 pytestmark = pytest.mark.integration

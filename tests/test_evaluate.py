@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rllib_prefvec.cli import EXIT_BAD_INPUT, EXIT_OK, _attach_preference_values, main
-from rllib_prefvec.library_evaluation import check_preference, check_video_path, find_checkpoint, policy_heads
-from rllib_prefvec.video import COLOURS, CELL_PIXELS, VideoRecorder, ansi_to_image
+from rllib_prefvec.harness.cli import EXIT_BAD_INPUT, EXIT_OK, _attach_preference_values, main
+from rllib_prefvec.harness.library_evaluation import check_preference, check_video_path, find_checkpoint, policy_heads
+from rllib_prefvec.harness.video import COLOURS, CELL_PIXELS, VideoRecorder, ansi_to_image
 
 W_T = np.array([-1000.0, 1.0])
 
@@ -121,7 +121,7 @@ def hand_set_library(tmp_path_factory):
 
 @pytest.mark.integration
 def test_zero_shot_preferences_and_single_heads_act_as_their_values_say(hand_set_library):
-    from rllib_prefvec.library_evaluation import evaluate
+    from rllib_prefvec.harness.library_evaluation import evaluate
 
     result = evaluate(hand_set_library, w=[[-1000.0, 1.0], [0.0, 1.0]], episodes=20, seed=0,
                       policies=["gpi", "task:0", "last"])

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from rllib_prefvec.metrics_callback import (
+from rllib_prefvec.harness.metrics_callback import (
     OUTCOME_COLLISION,
     OUTCOME_NONE,
     OUTCOME_SUCCESS,

@@ -25,7 +25,7 @@ from baselines.omnisafe_cmdp import (
     set_process_env_config,
 )
 from baselines.omnisafe_runner import make_run_spec, omnisafe_custom_cfgs, run_omnisafe
-from rllib_prefvec.registry import ENVS
+from rllib_prefvec.harness.registry import ENVS
 
 THIRD = 1.0 / 3.0
 # GridWorld map 0 (docs/design.md): 'A' start (9, 7) sits on the bottom row; (7, 3) is next to the goal (7, 2).

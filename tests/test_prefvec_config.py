@@ -134,9 +134,9 @@ def test_an_env_without_the_contract_is_rejected():
 
 
 def test_a_replay_buffer_class_survives_the_dict_round_trip_of_tune():
-    from rllib_prefvec.columnar_replay_buffer import ColumnarPrioritizedEpisodeReplayBuffer
+    from rllib_prefvec.algorithm.columnar_replay_buffer import ColumnarPrioritizedEpisodeReplayBuffer
 
     config = gridworld().training(replay_buffer_config={"type": ColumnarPrioritizedEpisodeReplayBuffer, "capacity": 10})
-    assert config.replay_buffer_config["type"] == "rllib_prefvec.columnar_replay_buffer.ColumnarPrioritizedEpisodeReplayBuffer"
+    assert config.replay_buffer_config["type"] == "rllib_prefvec.algorithm.columnar_replay_buffer.ColumnarPrioritizedEpisodeReplayBuffer"
     again = PrefVeCConfig.from_dict(config.to_dict())
     assert isinstance(again.replay_buffer_config["type"], str)

@@ -12,7 +12,7 @@ from ray.rllib.algorithms.algorithm import Algorithm
 from ray.rllib.core import DEFAULT_MODULE_ID
 
 from rllib_prefvec import PrefVeC, PrefVeCConfig
-from rllib_prefvec.cli import EXIT_OK, main
+from rllib_prefvec.harness.cli import EXIT_OK, main
 from tests.chain_env import CHAIN_ID, LEFT, ONE_STEP_ID, RIGHT, TRADE_OFF_ID, chain_successor_features
 
 pytestmark = pytest.mark.integration

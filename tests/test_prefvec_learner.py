@@ -14,7 +14,7 @@ from ray.rllib.utils.replay_buffers.prioritized_episode_buffer import Prioritize
 
 from rllib_prefvec import PrefVeCConfig
 from rllib_prefvec.constants import PHI
-from rllib_prefvec.prefvec_learner import AddPhiFromEpisodesToTrainBatch
+from rllib_prefvec.algorithm.prefvec_learner import AddPhiFromEpisodesToTrainBatch
 from tests.chain_env import CHAIN_ID, CounterEnv
 
 
@@ -189,7 +189,7 @@ def test_switch_task_syncs_the_target_network_and_sets_the_preference():
 
 
 def test_the_columnar_sampler_draws_exactly_what_rllibs_sample_and_connectors_give():
-    from rllib_prefvec.columnar_replay_buffer import WEIGHTS, ColumnarPrioritizedEpisodeReplayBuffer
+    from rllib_prefvec.algorithm.columnar_replay_buffer import WEIGHTS, ColumnarPrioritizedEpisodeReplayBuffer
 
     def filled_buffer():
         buffer = ColumnarPrioritizedEpisodeReplayBuffer(capacity=1000, alpha=0.9)
@@ -226,9 +226,9 @@ def test_minibatched_updates_return_priorities_in_the_sampled_order():
     from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
     from ray.rllib.utils.metrics import TD_ERROR_KEY
 
-    from rllib_prefvec.columnar_replay_buffer import ColumnarPrioritizedEpisodeReplayBuffer
+    from rllib_prefvec.algorithm.columnar_replay_buffer import ColumnarPrioritizedEpisodeReplayBuffer
     from rllib_prefvec.gpi import sf_priorities
-    from rllib_prefvec.prefvec_loss import successor_features_td_loss
+    from rllib_prefvec.algorithm.prefvec_loss import successor_features_td_loss
 
     config = (
         PrefVeCConfig().environment(CHAIN_ID).curriculum(mode="none", budget_episodes=30)
@@ -263,7 +263,7 @@ def test_minibatched_updates_return_priorities_in_the_sampled_order():
 def test_time_limits_bootstrap_unless_configured_as_terminal():
     from types import SimpleNamespace
 
-    from rllib_prefvec.prefvec_learner import PrefVeCTorchLearner
+    from rllib_prefvec.algorithm.prefvec_learner import PrefVeCTorchLearner
 
     batch = {Columns.TERMINATEDS: torch.tensor([True, False, False]), Columns.TRUNCATEDS: torch.tensor([False, True, False])}
     default = PrefVeCTorchLearner._ends_bootstrapping(batch, SimpleNamespace(truncation_is_terminal=False))
@@ -284,7 +284,7 @@ def test_the_optimizer_is_adam_with_amsgrad_unless_configured_off():
 
 
 def test_batch_max_importance_weights_keep_the_ratios_and_peak_at_one_per_minibatch():
-    from rllib_prefvec.columnar_replay_buffer import WEIGHTS, ColumnarPrioritizedEpisodeReplayBuffer
+    from rllib_prefvec.algorithm.columnar_replay_buffer import WEIGHTS, ColumnarPrioritizedEpisodeReplayBuffer
 
     def sample(normalize_per):
         buffer = ColumnarPrioritizedEpisodeReplayBuffer(capacity=1000, alpha=0.9)
@@ -305,7 +305,7 @@ def test_batch_max_importance_weights_keep_the_ratios_and_peak_at_one_per_miniba
 def test_uniform_curriculum_states_are_each_stored_transitions_start_state_once():
     from types import SimpleNamespace
 
-    from rllib_prefvec.prefvec import PrefVeC
+    from rllib_prefvec.algorithm.prefvec import PrefVeC
 
     buffer = PrioritizedEpisodeReplayBuffer(capacity=100)
     buffer.add([counter_episode(3), counter_episode(5), counter_episode(1)])

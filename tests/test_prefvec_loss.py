@@ -3,7 +3,7 @@
 import pytest
 import torch
 
-from rllib_prefvec.prefvec_loss import successor_features_td_loss
+from rllib_prefvec.algorithm.prefvec_loss import successor_features_td_loss
 
 
 def make_batch():

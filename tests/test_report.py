@@ -6,8 +6,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from rllib_prefvec.cli import EXIT_BAD_INPUT, EXIT_OK, main
-from rllib_prefvec.report import curriculum_lines, load_trials, mean_curve, summary_table
+from rllib_prefvec.harness.cli import EXIT_BAD_INPUT, EXIT_OK, main
+from rllib_prefvec.harness.report import curriculum_lines, load_trials, mean_curve, summary_table
 
 
 def write_trial(experiment, algo, seed, at_episodes, success, collision, tasks=None):

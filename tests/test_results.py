@@ -4,7 +4,7 @@ import math
 
 import pandas as pd
 
-from rllib_prefvec.results import episodes_to_threshold, evaluation_rounds, load_progress, mean_std
+from rllib_prefvec.harness.results import episodes_to_threshold, evaluation_rounds, load_progress, mean_std
 
 
 def test_evaluation_rounds_keep_one_row_per_round_and_thresholds_find_the_first(tmp_path):

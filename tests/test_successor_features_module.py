@@ -8,7 +8,7 @@ from ray.rllib.core.columns import Columns
 
 from rllib_prefvec.constants import PSI, PSI_TARGET_NEXT
 from rllib_prefvec.gpi import gpi_actions
-from rllib_prefvec.successor_features_module import SuccessorFeaturesTorchModule
+from rllib_prefvec.algorithm.successor_features_module import SuccessorFeaturesTorchModule
 
 OBS, A, D, K = 6, 3, 2, 4
 

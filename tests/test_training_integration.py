@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from rllib_prefvec import registry
-from rllib_prefvec.cli import EXIT_BAD_INPUT, EXIT_OK, EXIT_TRIAL_FAILED, main
+from rllib_prefvec.harness import registry
+from rllib_prefvec.harness.cli import EXIT_BAD_INPUT, EXIT_OK, EXIT_TRIAL_FAILED, main
 from tests.broken_env import BROKEN_ID, BROKEN_MESSAGE
 
 pytestmark = pytest.mark.integration

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from rllib_prefvec.registry import ALGORITHMS, ENVS
+from rllib_prefvec.harness.registry import ALGORITHMS, ENVS
 
 REPOSITORY = Path(__file__).resolve().parents[1]
 TUNED_EXAMPLES = REPOSITORY / "tuned_examples"
@@ -85,7 +85,7 @@ def test_the_tune_run_sweep_example_runs_one_trial_per_rho(tmp_path):
 def test_tuned_example_main_passes_its_defaults_and_flags_to_run_training(monkeypatch, capsys):
     from types import SimpleNamespace
 
-    from rllib_prefvec import harness
+    from rllib_prefvec.harness import training as harness
 
     calls = []
 

@@ -1,6 +1,6 @@
 """FastRL (successor features trained on w_T only, no curriculum; the paper's ablation) on the paper's GridWorld.
 
-The config this runs (rllib_prefvec/variants.py), with the paper's defaults (§VII-A):
+The config this runs (rllib_prefvec/algorithm/variants.py), with the paper's defaults (§VII-A):
 
     PrefVeCConfig()
         .environment("prefvec/GridWorld-v0")

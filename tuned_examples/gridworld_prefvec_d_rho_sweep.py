@@ -22,7 +22,7 @@ from pathlib import Path
 from ray import tune
 
 from rllib_prefvec import PrefVeC, PrefVeCConfig
-from rllib_prefvec.metrics_callback import EVALUATE_ON_DEMAND, EpisodeOutcomeMetrics
+from rllib_prefvec.harness.metrics_callback import EVALUATE_ON_DEMAND, EpisodeOutcomeMetrics
 
 
 def sweep_config(episodes: int, rhos: list[float], seeds: list[int], eval_episodes: int = 100) -> dict:

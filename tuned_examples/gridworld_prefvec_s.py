@@ -1,6 +1,6 @@
 """PrefVeC_S (the paper's static curriculum w^1 in {0, -2, -50, -100, -500, -1000}, w^2 = 1) on the paper's GridWorld.
 
-The config this runs (rllib_prefvec/variants.py), with the paper's defaults (§VII-A):
+The config this runs (rllib_prefvec/algorithm/variants.py), with the paper's defaults (§VII-A):
 
     PrefVeCConfig()
         .environment("prefvec/GridWorld-v0")

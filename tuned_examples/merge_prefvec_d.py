@@ -1,6 +1,6 @@
 """PrefVeC_D (dynamic curriculum, Eqs. 7-10, weighted PER) on the SUMO on-ramp Merge.
 
-The config this runs (rllib_prefvec/variants.py), with the paper's defaults (§VII-A):
+The config this runs (rllib_prefvec/algorithm/variants.py), with the paper's defaults (§VII-A):
 
     PrefVeCConfig()
         .environment("prefvec/Merge-v0")

@@ -19,9 +19,9 @@ import ray
 from ray import tune
 
 from rllib_prefvec.envs.time_limit import check_time_limit_mode
-from rllib_prefvec.cluster import check_address_reachable, cpus_per_env_runner, init_ray
-from rllib_prefvec.harness import ProgressPrinter, TrialSettings, build_algorithm_config
-from rllib_prefvec.registry import get_algorithm, get_env
+from rllib_prefvec.harness.cluster import check_address_reachable, cpus_per_env_runner, init_ray
+from rllib_prefvec.harness.training import ProgressPrinter, TrialSettings, build_algorithm_config
+from rllib_prefvec.harness.registry import get_algorithm, get_env
 
 # What every trial reports to Tune (docs/design.md, "Result keys"); PrefVeC adds its curriculum.
 COMMON_KEYS = ("episodes_total", "env_steps_total", "collision_rate", "success_rate", "episode_return_mean")

@@ -52,8 +52,8 @@ from ray.rllib.utils.serialization import serialize_type
 from ray.tune.registry import ENV_CREATOR, _global_registry
 
 from rllib_prefvec import curriculum as imc
-from rllib_prefvec.columnar_replay_buffer import ColumnarPrioritizedEpisodeReplayBuffer
-from rllib_prefvec.curriculum_schedule import CurriculumSchedule, changed_action_fraction
+from rllib_prefvec.algorithm.columnar_replay_buffer import ColumnarPrioritizedEpisodeReplayBuffer
+from rllib_prefvec.curriculum.schedule import CurriculumSchedule, changed_action_fraction
 from rllib_prefvec.constants import (
     CURRICULUM,
     CURRICULUM_CHANGED_FRACTION,
@@ -63,8 +63,8 @@ from rllib_prefvec.constants import (
 )
 from rllib_prefvec.envs.tune_registration import register_tune_envs
 from rllib_prefvec.gpi import PRIORITY_MODES
-from rllib_prefvec.prefvec_loss import LOSS_REDUCTIONS, TD_LOSSES
-from rllib_prefvec.successor_features_module import OUTPUT_ACTIVATIONS, PSI_NETWORKS
+from rllib_prefvec.algorithm.prefvec_loss import LOSS_REDUCTIONS, TD_LOSSES
+from rllib_prefvec.algorithm.successor_features_module import OUTPUT_ACTIVATIONS, PSI_NETWORKS
 
 AFTER_TARGET = ("repeat", "stop")
 STATE_SAMPLING = ("prioritized", "uniform")
@@ -95,7 +95,7 @@ class PrefVeCConfig(DQNConfig):
         # Authors' code: PER alpha 0.9, beta 0.6; learning starts after 1,280 transitions.
         # RLlib's prioritized buffer, plus a columnar sampler for the learner's fast path.
         self.replay_buffer_config = {
-            "type": "rllib_prefvec.columnar_replay_buffer.ColumnarPrioritizedEpisodeReplayBuffer",
+            "type": "rllib_prefvec.algorithm.columnar_replay_buffer.ColumnarPrioritizedEpisodeReplayBuffer",
             "capacity": 500_000,
             "alpha": 0.9,
             "beta": 0.6,
@@ -429,13 +429,13 @@ class PrefVeCConfig(DQNConfig):
 
     @override(DQNConfig)
     def get_default_rl_module_spec(self) -> RLModuleSpec:
-        from rllib_prefvec.successor_features_module import SuccessorFeaturesTorchModule
+        from rllib_prefvec.algorithm.successor_features_module import SuccessorFeaturesTorchModule
 
         return RLModuleSpec(module_class=SuccessorFeaturesTorchModule, model_config=self.model_config)
 
     @override(DQNConfig)
     def get_default_learner_class(self):
-        from rllib_prefvec.prefvec_learner import PrefVeCTorchLearner
+        from rllib_prefvec.algorithm.prefvec_learner import PrefVeCTorchLearner
 
         return PrefVeCTorchLearner
 

@@ -16,11 +16,11 @@ from typing import Any
 import ray
 from ray import tune
 
-from rllib_prefvec.cluster import check_address_reachable, cpus_per_env_runner, init_ray
+from rllib_prefvec.harness.cluster import check_address_reachable, cpus_per_env_runner, init_ray
 from rllib_prefvec.envs.time_limit import check_time_limit_mode
 from rllib_prefvec.envs.tune_registration import read_env_errors, register_tune_env
-from rllib_prefvec.metrics_callback import EVALUATE_ON_DEMAND, EpisodeOutcomeMetrics
-from rllib_prefvec.registry import EnvEntry, get_algorithm, get_env
+from rllib_prefvec.harness.metrics_callback import EVALUATE_ON_DEMAND, EpisodeOutcomeMetrics
+from rllib_prefvec.harness.registry import EnvEntry, get_algorithm, get_env
 
 
 @dataclass(frozen=True)
@@ -122,8 +122,8 @@ def run_training(
     """Train ``algo`` on ``env`` for ``episodes`` episodes as one Tune experiment.
 
     Args:
-        env: CLI name of the env (``rllib_prefvec.registry.ENVS``).
-        algo: CLI name of the algorithm (``rllib_prefvec.registry.ALGORITHMS``).
+        env: CLI name of the env (``rllib_prefvec.harness.registry.ENVS``).
+        algo: CLI name of the algorithm (``rllib_prefvec.harness.registry.ALGORITHMS``).
         episodes: episode budget.
         seed: trial seed.
         num_env_runners: remote env runners.

@@ -62,7 +62,7 @@ def find_checkpoint(path: str | Path) -> Path:
 def load_library(path: str | Path) -> Library:
     """Load a PrefVeC checkpoint's module and its env settings; ``ValueError`` if it is not one."""
     checkpoint = find_checkpoint(path)
-    from rllib_prefvec.prefvec import PrefVeC  # imports Ray: only once the path looks right
+    from rllib_prefvec.algorithm.prefvec import PrefVeC  # imports Ray: only once the path looks right
 
     with open(checkpoint / "class_and_ctor_args.pkl", "rb") as handle:
         saved = pickle.load(handle)
@@ -190,7 +190,7 @@ def evaluate(checkpoint: str | Path, w: Sequence[float] | Sequence[Sequence[floa
     heads = {policy: policy_heads(policy, library.trained_tasks) for policy in policies}
     recorder = None
     if video is not None or render is not None:
-        from rllib_prefvec.video import VideoRecorder
+        from rllib_prefvec.harness.video import VideoRecorder
 
         recorder = VideoRecorder.for_env(library.env_id, video_episodes, render)
         if video is None and render != "ansi":

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from rllib_prefvec.results import episodes_to_threshold, evaluation_rounds, load_progress, mean_std
+from rllib_prefvec.harness.results import episodes_to_threshold, evaluation_rounds, load_progress, mean_std
 
 TABLE_COLUMNS = ("algorithm", "seeds", "final eval success", "final eval collisions", "best eval success",
                  "best eval collisions", "episodes to success ≥ 90% & collisions ≤ 2%", "wall time per run")

@@ -100,22 +100,22 @@ ENVS: dict[str, EnvEntry] = {
 ALGORITHMS: dict[str, AlgorithmEntry] = {
     "prefvec_d": AlgorithmEntry(
         name="prefvec_d",
-        build_config="rllib_prefvec.variants:prefvec_d_config",
+        build_config="rllib_prefvec.algorithm.variants:prefvec_d_config",
         description="PrefVeC, dynamic curriculum (Eqs. 7-10), weighted PER",
     ),
     "prefvec_s": AlgorithmEntry(
         name="prefvec_s",
-        build_config="rllib_prefvec.variants:prefvec_s_config",
+        build_config="rllib_prefvec.algorithm.variants:prefvec_s_config",
         description="PrefVeC, the paper's static curriculum, weighted PER",
     ),
     "fastrl": AlgorithmEntry(
         name="fastrl",
-        build_config="rllib_prefvec.variants:fastrl_config",
+        build_config="rllib_prefvec.algorithm.variants:fastrl_config",
         description="successor features on w_T only (no curriculum), weighted PER",
     ),
     "prefvec_d_per": AlgorithmEntry(
         name="prefvec_d_per",
-        build_config="rllib_prefvec.variants:prefvec_d_per_config",
+        build_config="rllib_prefvec.algorithm.variants:prefvec_d_per_config",
         description="PrefVeC, dynamic curriculum, unweighted PER (Eq. 13 ablation)",
     ),
     "dqn": AlgorithmEntry(

@@ -14,9 +14,9 @@ import argparse
 import sys
 from typing import Sequence
 
-from rllib_prefvec.cluster import check_address_reachable
+from rllib_prefvec.harness.cluster import check_address_reachable
 from rllib_prefvec.envs.time_limit import TIME_LIMIT_MODES
-from rllib_prefvec.registry import ALGORITHMS, ENVS, get_algorithm, get_env
+from rllib_prefvec.harness.registry import ALGORITHMS, ENVS, get_algorithm, get_env
 
 EXIT_OK, EXIT_TRIAL_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 DEFAULT_STORAGE = "prefvec_results"
@@ -123,7 +123,7 @@ def _preference(text: str) -> list[float]:
 
 
 def _evaluate(args: argparse.Namespace) -> int:
-    from rllib_prefvec.library_evaluation import evaluate, format_table
+    from rllib_prefvec.harness.library_evaluation import evaluate, format_table
 
     policies = [name.strip() for name in args.policy.split(",") if name.strip()]
     try:
@@ -139,7 +139,7 @@ def _evaluate(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from rllib_prefvec.report import write_report
+    from rllib_prefvec.harness.report import write_report
 
     try:
         written = write_report(args.experiment, args.out)
@@ -169,7 +169,7 @@ def _compare(args: argparse.Namespace) -> int:
         print(f"prefvec compare: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
 
-    from rllib_prefvec.compare import run_comparison
+    from rllib_prefvec.harness.compare import run_comparison
 
     print(f"prefvec compare: {', '.join(algos)} on {args.env}, {args.seeds} seed(s), {args.episodes} episodes "
           f"each, {args.num_env_runners} env runner(s) per trial" + (" (resuming)" if args.resume else ""),
@@ -198,7 +198,7 @@ def _train_through_compare(args: argparse.Namespace) -> int:
         print(f"prefvec train: error: {args.algo} is OmniSafe's and samples in its own worker process; "
               "leave out --num-env-runners", file=sys.stderr)
         return EXIT_BAD_INPUT
-    from rllib_prefvec.compare import run_comparison
+    from rllib_prefvec.harness.compare import run_comparison
 
     print(f"prefvec train: {args.algo} (OmniSafe, in its own process) on {args.env}, {args.episodes} episodes, "
           f"seed {args.seed}", flush=True)
@@ -223,7 +223,7 @@ def _train(args: argparse.Namespace) -> int:
     if get_algorithm(args.algo).kind == "omnisafe":
         return _train_through_compare(args)
 
-    from rllib_prefvec.harness import run_training
+    from rllib_prefvec.harness.training import run_training
 
     print(f"prefvec train: {args.algo} on {args.env}, {args.episodes} episodes, seed {args.seed}, "
           f"{args.num_env_runners} env runner(s)", flush=True)

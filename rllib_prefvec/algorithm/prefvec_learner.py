@@ -33,7 +33,7 @@ from ray.rllib.utils.typing import ModuleID
 
 from rllib_prefvec.constants import PHI, PRIORITY_MEAN_KEY, PSI, PSI_TARGET_NEXT, SF_LOSS_KEY
 from rllib_prefvec.gpi import sf_priorities
-from rllib_prefvec.prefvec_loss import successor_features_td_loss
+from rllib_prefvec.algorithm.prefvec_loss import successor_features_td_loss
 
 
 class AddPhiFromEpisodesToTrainBatch(ConnectorV2):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from rllib_prefvec.prefvec import PrefVeCConfig
+from rllib_prefvec.algorithm.prefvec import PrefVeCConfig
 
 PAPER_RHO = 0.1
 PAPER_MAX_TASKS = 6
