@@ -7,7 +7,7 @@ maths modules stay fast to import and test.
 from rllib_prefvec import envs  # noqa: F401  (registers the gymnasium envs)
 from rllib_prefvec.harness.library_evaluation import evaluate
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 __all__ = ["PrefVeC", "PrefVeCConfig", "evaluate"]
 
