@@ -132,3 +132,57 @@ def test_an_interrupted_comparison_resumes_without_redoing_finished_trials(tmp_p
     assert list(tmp_path.glob("compare_gridworld_*")) == [experiment]  # the same experiment, continued
     assert (experiment / "prefvec_d_seed0" / "progress.csv").stat().st_mtime_ns == finished_mtime  # not redone
     assert int(progress_rows(experiment / "dqn_seed0")[-1]["episodes_total"]) >= episodes
+
+
+@pytest.mark.integration
+def test_a_resumed_prefvec_trial_continues_its_task_epsilon_buffer_and_evaluation_schedule(tmp_path):
+    import numpy as np
+    import ray
+    import torch
+    from ray.rllib.core import DEFAULT_MODULE_ID
+
+    from rllib_prefvec.harness.compare import restore_trial, save_trial
+    from rllib_prefvec.harness.registry import get_env
+    from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
+
+    settings = TrialSettings(env=get_env("gridworld"), episodes=300, seed=0, eval_interval_episodes=40, eval_episodes=5)
+
+    def build():
+        return build_algorithm_config("prefvec_d", settings).build_algo()
+
+    def snapshot(algo):
+        module = algo.learner_group._learner.module[DEFAULT_MODULE_ID].unwrapped()
+        (metrics,) = [c for c in algo.callbacks if c.__class__.__name__ == "EpisodeOutcomeMetrics"]
+        buffer = algo.local_replay_buffer
+        return {
+            "curriculum": algo.curriculum_state(),
+            "module": (int(module.active_task), module.preferences.tolist(), float(module.epsilon)),
+            "stored": buffer.get_num_timesteps(),
+            "observations": np.concatenate([episode.get_observations() for episode in buffer.episodes]),
+            "metrics": metrics.get_state(),
+        }
+
+    ray.init(num_cpus=1, include_dashboard=False)
+    try:
+        algo = build()
+        try:
+            while algo.curriculum_state()["task"] == 0:  # into task 1, past an evaluation round
+                algo.train()
+            algo.train()
+            saved = snapshot(algo)
+            save_trial(algo, str(tmp_path / "checkpoint"))
+        finally:
+            algo.stop()
+        resumed = build()
+        try:
+            restore_trial(resumed, str(tmp_path / "checkpoint"))
+            restored = snapshot(resumed)
+        finally:
+            resumed.stop()
+    finally:
+        ray.shutdown()
+
+    assert saved["curriculum"]["task"] >= 1 and saved["stored"] > 0
+    assert saved["metrics"]["next_eval_at"] > 40 and saved["metrics"]["latest_eval"]["num_episodes"] == 5
+    np.testing.assert_array_equal(restored.pop("observations"), saved.pop("observations"))
+    assert restored == saved

@@ -357,3 +357,56 @@ def test_a_dynamic_switch_takes_the_published_rules_step_on_the_finished_heads_s
         assert expected[0] == pytest.approx(-1.0, abs=0.15) and expected[1] == 1.0
     finally:
         algo.stop()
+
+
+RESUME_SCRIPT = """
+import sys, torch
+from ray.rllib.algorithms.algorithm import Algorithm
+from ray.rllib.core import DEFAULT_MODULE_ID
+algo = Algorithm.from_checkpoint(sys.argv[1])
+for _ in range(int(sys.argv[2])):
+    algo.train()
+module = algo.learner_group._learner.module[DEFAULT_MODULE_ID].unwrapped()
+torch.save({"state": module.state_dict(), "curriculum": algo.curriculum_state(),
+            "stored": algo.local_replay_buffer.get_num_timesteps()}, sys.argv[3])
+algo.stop()
+"""
+
+
+def test_a_run_resumed_in_a_fresh_process_learns_exactly_what_an_uninterrupted_one_does(two_cpu_ray, tmp_path):
+    import subprocess
+    import sys
+
+    # Tasks of 150 episodes: the first switch falls between the checkpoint (4 iterations, ~130
+    # episodes) and the end (8 iterations, ~190), so the resumed part also switches task.
+    def build():
+        return static_gridworld_config(budget=450).build_algo()
+
+    uninterrupted = build()
+    try:
+        for _ in range(8):
+            uninterrupted.train()
+        expected = {name: value.clone() for name, value in learner_module(uninterrupted).state_dict().items()}
+        expected_curriculum = uninterrupted.curriculum_state()
+        expected_stored = uninterrupted.local_replay_buffer.get_num_timesteps()
+    finally:
+        uninterrupted.stop()
+    assert expected_curriculum["task"] >= 1  # the resumed part did switch
+
+    interrupted = build()
+    try:
+        for _ in range(4):
+            interrupted.train()
+        assert interrupted.curriculum_state()["task"] == 0
+        interrupted.save_to_path(str(tmp_path / "checkpoint"))
+    finally:
+        interrupted.stop()
+    subprocess.run([sys.executable, "-c", RESUME_SCRIPT, str(tmp_path / "checkpoint"), "4", str(tmp_path / "resumed.pt")],
+                   check=True, cwd=Path(__file__).resolve().parent.parent)
+    resumed = torch.load(tmp_path / "resumed.pt", weights_only=False)
+
+    assert resumed["curriculum"] == expected_curriculum
+    assert resumed["stored"] == expected_stored
+    assert resumed["state"].keys() == expected.keys()
+    different = [name for name, value in expected.items() if not torch.equal(value, resumed["state"][name])]
+    assert different == []

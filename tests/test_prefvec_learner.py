@@ -315,3 +315,13 @@ def test_uniform_curriculum_states_are_each_stored_transitions_start_state_once(
     assert sorted(every[:, 0].tolist()) == sorted([0, 1, 2] + [0, 1, 2, 3, 4] + [0])
     some = PrefVeC._sample_buffer_observations(host, max_states=4)
     assert some.shape[0] == 4 and set(some[:, 0].tolist()) <= {0, 1, 2, 3, 4}
+
+
+def test_the_gradient_step_count_survives_the_learners_checkpoint_state():
+    # Without it a resumed run would restart "every N steps" from zero and sync off schedule.
+    learner = build_learner()
+    update(learner, random_chain_episodes(), 7)
+    state = learner.get_state()
+    fresh = build_learner()
+    fresh.set_state(state)
+    assert (fresh._gradient_steps, fresh._gradient_steps_at_last_sync) == (7, 0)

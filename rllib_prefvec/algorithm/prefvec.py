@@ -64,6 +64,7 @@ from rllib_prefvec.constants import (
 from rllib_prefvec.envs.tune_registration import register_tune_envs
 from rllib_prefvec.gpi import PRIORITY_MODES
 from rllib_prefvec.algorithm.prefvec_loss import LOSS_REDUCTIONS, TD_LOSSES
+from rllib_prefvec.algorithm.resumable_env_runner import ResumableEnvRunner
 from rllib_prefvec.algorithm.successor_features_module import OUTPUT_ACTIVATIONS, PSI_NETWORKS
 
 AFTER_TARGET = ("repeat", "stop")
@@ -105,6 +106,10 @@ class PrefVeCConfig(DQNConfig):
         self.learning_starts_per_task = True
         self.catch_up_updates = True
         self.rollout_fragment_length = 16
+        # Checkpoints hold the env runner's open episodes and the replay buffer, so that a resumed
+        # run continues exactly (README, "Checkpoints and resume").
+        self.env_runner_cls = ResumableEnvRunner
+        self.store_buffer_in_checkpoints = True
         self.min_sample_timesteps_per_iteration = 250
         self.updates_per_episode = 10
         self.updates_per_env_step: Optional[float] = None
@@ -216,6 +221,9 @@ class PrefVeCConfig(DQNConfig):
         **kwargs,
     ) -> "PrefVeCConfig":
         """DQN's training settings plus PrefVeC's own.
+
+        DQN's ``store_buffer_in_checkpoints`` is True by default here: checkpoints hold the replay
+        buffer, so a resumed run continues exactly (README, "Checkpoints and resume").
 
         Args:
             updates_per_episode: gradient updates per collected episode. Paper: 10.
@@ -640,11 +648,17 @@ class PrefVeC(DQN):
         """The curriculum (task, preferences, switch points) and the replay-ratio counters."""
         return {**self.schedule.state(), **self._counters}
 
-    # Checkpoints carry the curriculum bookkeeping besides the module buffers.
+    # Checkpoints carry the curriculum bookkeeping, the RNG and the replay buffer besides the module.
     @override(DQN)
     def get_state(self, *args, **kwargs) -> Dict[str, Any]:
         state = super().get_state(*args, **kwargs)
         state["prefvec_curriculum"] = self.curriculum_state()
+        state["prefvec_rng"] = self._rng.bit_generator.state
+        if self.config.store_buffer_in_checkpoints:
+            state["prefvec_replay_buffer"] = {
+                "buffer": self.local_replay_buffer.get_state(),
+                "rng": self.local_replay_buffer.rng.bit_generator.state,
+            }
         return state
 
     @override(DQN)
@@ -654,3 +668,9 @@ class PrefVeC(DQN):
             saved = state["prefvec_curriculum"]
             self.schedule.load_state(saved)
             self._counters = {key: saved.get(key, value) for key, value in self._counters.items()}
+        if "prefvec_replay_buffer" in state:
+            self.local_replay_buffer = self._new_replay_buffer()
+            self.local_replay_buffer.set_state(state["prefvec_replay_buffer"]["buffer"])
+            self.local_replay_buffer.rng.bit_generator.state = state["prefvec_replay_buffer"]["rng"]
+        if "prefvec_rng" in state:  # after the new buffer, which draws its seed from this generator
+            self._rng.bit_generator.state = state["prefvec_rng"]

@@ -139,6 +139,19 @@ class PrefVeCTorchLearner(TorchLearner):
                 update_target_network(main_net=online, target_net=target, tau=1.0)
             self.metrics.log_value((module_id, NUM_TARGET_UPDATES), 1, reduce="lifetime_sum")
 
+    # Checkpoints also hold the gradient-step count, so a resumed run syncs its target on schedule.
+    @override(TorchLearner)
+    def get_state(self, *args, **kwargs) -> Dict[str, Any]:
+        state = super().get_state(*args, **kwargs)
+        state["prefvec_gradient_steps"] = [self._gradient_steps, self._gradient_steps_at_last_sync]
+        return state
+
+    @override(TorchLearner)
+    def set_state(self, state: Dict[str, Any]) -> None:
+        super().set_state(state)
+        if "prefvec_gradient_steps" in state:
+            self._gradient_steps, self._gradient_steps_at_last_sync = state["prefvec_gradient_steps"]
+
     # Curriculum support, called by the algorithm through `learner_group.foreach_learner`.
     def switch_task(self, task: int, preference: Sequence[float]) -> None:
         """Start ``task``: copy the previous head (online and target), fresh optimizer state, target synced."""

@@ -8,6 +8,7 @@ common result keys per iteration, checkpoints now and then, and stops itself at 
 
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 import time
@@ -20,6 +21,7 @@ from ray import tune
 
 from rllib_prefvec.envs.time_limit import check_time_limit_mode
 from rllib_prefvec.harness.cluster import check_address_reachable, cpus_per_env_runner, init_ray
+from rllib_prefvec.harness.metrics_callback import EpisodeOutcomeMetrics
 from rllib_prefvec.harness.training import ProgressPrinter, TrialSettings, build_algorithm_config
 from rllib_prefvec.harness.registry import get_algorithm, get_env
 
@@ -27,6 +29,7 @@ from rllib_prefvec.harness.registry import get_algorithm, get_env
 COMMON_KEYS = ("episodes_total", "env_steps_total", "collision_rate", "success_rate", "episode_return_mean")
 EVAL_KEYS = ("collision_rate", "success_rate", "episode_return_mean", "num_episodes", "at_episodes")
 CHECKPOINT_INTERVAL_S = 120.0
+OUTCOME_METRICS_FILE = "outcome_metrics.json"
 EXPERIMENT_PREFIX = "compare_"
 
 
@@ -73,6 +76,27 @@ def _run_omnisafe_trial(config: dict[str, Any], trial_dir: str) -> None:
         on_record=lambda record: tune.report(omnisafe_metrics(record)))
 
 
+def _outcome_metrics(algorithm) -> list[EpisodeOutcomeMetrics]:
+    callbacks = algorithm.callbacks if isinstance(algorithm.callbacks, list) else [algorithm.callbacks]
+    return [callback for callback in callbacks if isinstance(callback, EpisodeOutcomeMetrics)]
+
+
+def save_trial(algorithm, directory: str) -> None:
+    """The algorithm's checkpoint, plus the metrics callback's window and evaluation schedule."""
+    algorithm.save_to_path(directory)
+    states = [callback.get_state() for callback in _outcome_metrics(algorithm)]
+    Path(directory, OUTCOME_METRICS_FILE).write_text(json.dumps(states))
+
+
+def restore_trial(algorithm, directory: str) -> None:
+    """Undo ``save_trial``: the algorithm's state and, if saved, the metrics callback's."""
+    algorithm.restore_from_path(directory)
+    saved = Path(directory, OUTCOME_METRICS_FILE)
+    if saved.exists():
+        for callback, state in zip(_outcome_metrics(algorithm), json.loads(saved.read_text())):
+            callback.set_state(state)
+
+
 def comparison_trainable(config: dict[str, Any]) -> None:
     """Tune function trainable: trains ``config["algo"]`` on ``config["env"]`` until its episode budget."""
     trial_dir = tune.get_context().get_trial_dir()
@@ -83,7 +107,7 @@ def comparison_trainable(config: dict[str, Any]) -> None:
     checkpoint = tune.get_checkpoint()
     if checkpoint is not None:  # a resumed trial continues where its last checkpoint left it
         with checkpoint.as_directory() as directory:
-            algorithm.restore_from_path(directory)
+            restore_trial(algorithm, directory)
     try:
         last_checkpoint = time.monotonic()
         while True:
@@ -91,7 +115,7 @@ def comparison_trainable(config: dict[str, Any]) -> None:
             done = metrics["episodes_total"] >= settings.episodes
             if done or time.monotonic() - last_checkpoint >= CHECKPOINT_INTERVAL_S:
                 with tempfile.TemporaryDirectory() as directory:
-                    algorithm.save_to_path(directory)
+                    save_trial(algorithm, directory)
                     tune.report(metrics, checkpoint=tune.Checkpoint.from_directory(directory))
                 last_checkpoint = time.monotonic()
             else:

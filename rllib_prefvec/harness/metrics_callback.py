@@ -120,6 +120,25 @@ class EpisodeOutcomeMetrics(RLlibCallback):
         self._final_eval_done = False
         self._latest_eval: dict[str, float] = {}
 
+    # Checkpoints: RLlib does not checkpoint callbacks, so the harness stores this beside them.
+    def get_state(self) -> dict[str, Any]:
+        """The training window and the evaluation schedule, as JSON-serialisable values."""
+        return {
+            "recent_outcomes": list(self._recent_outcomes),
+            "recent_returns": list(self._recent_returns),
+            "next_eval_at": self._next_eval_at,
+            "final_eval_done": self._final_eval_done,
+            "latest_eval": dict(self._latest_eval),
+        }
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Continue from ``get_state()``'s values: the same window, the next evaluation where it was due."""
+        self._recent_outcomes = deque(state["recent_outcomes"], maxlen=self.window)
+        self._recent_returns = deque(state["recent_returns"], maxlen=self.window)
+        self._next_eval_at = int(state["next_eval_at"])
+        self._final_eval_done = bool(state["final_eval_done"])
+        self._latest_eval = dict(state["latest_eval"])
+
     # Env-runner side.
     def on_episode_end(self, *, episode, metrics_logger=None, **kwargs) -> None:
         if metrics_logger is None:

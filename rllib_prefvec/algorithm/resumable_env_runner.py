@@ -1,0 +1,112 @@
+"""An env runner whose checkpoint also holds where sampling stands, so a resumed run continues exactly.
+
+RLlib's ``SingleAgentEnvRunner`` checkpoints its module, connectors and step count, not the env
+itself: a restored runner resets its env with the initial seed and starts new episodes, and the
+torch generator behind ε-greedy exploration starts again. The run then learns from different
+transitions than an uninterrupted one. This runner adds one more checkpoint component,
+``SAMPLING_STATE``: the vectorised env (pickled, with its RNG and the episode in progress), the
+episode chunks RLlib carries between ``sample()`` calls, and the torch RNG state of its process.
+
+An env that cannot be pickled (Merge: libsumo holds a running SUMO) is left out with a warning;
+such a run resumes with fresh episodes.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import io
+import logging
+import pickle
+import types
+from typing import Any, Collection, Optional, Union
+
+import torch
+from gymnasium.envs.registration import EnvSpec
+from ray.rllib.env.single_agent_env_runner import SingleAgentEnvRunner
+from ray.rllib.utils.annotations import override
+from ray.rllib.utils.typing import StateDict
+
+logger = logging.getLogger(__name__)
+
+SAMPLING_STATE = "prefvec_sampling_state"
+
+# What `SingleAgentEnvRunner` carries from one `sample()` call to the next.
+_CARRIED = (
+    "_ongoing_episodes",
+    "_ongoing_episodes_for_metrics",
+    "_done_episodes_for_metrics",
+    "_cached_to_module",
+    "_shared_data",
+    "_needs_initial_reset",
+)
+
+
+class _EnvPickler(pickle.Pickler):
+    """Pickles an env without the two things RLlib's env creation leaves in it that cannot be.
+
+    gymnasium's ``SyncVectorEnv`` keeps the spent generator of env factories it was built from,
+    and the ``EnvSpec`` RLlib registers holds lambdas as entry points. Neither is read after the
+    env exists; they are stored as ``None`` and as the spec without callable entry points.
+    """
+
+    def reducer_override(self, obj):
+        if isinstance(obj, types.GeneratorType):
+            return type(None), ()
+        if isinstance(obj, EnvSpec) and (callable(obj.entry_point) or callable(obj.vector_entry_point)):
+            kept = dataclasses.replace(
+                obj,
+                entry_point=None if callable(obj.entry_point) else obj.entry_point,
+                vector_entry_point=None if callable(obj.vector_entry_point) else obj.vector_entry_point,
+            )
+            return copy.copy, (kept,)
+        return NotImplemented
+
+
+def _dumps(obj: Any) -> bytes:
+    buffer = io.BytesIO()
+    _EnvPickler(buffer).dump(obj)
+    return buffer.getvalue()
+
+
+class ResumableEnvRunner(SingleAgentEnvRunner):
+    """``SingleAgentEnvRunner`` plus its env, open episodes and exploration RNG in checkpoints."""
+
+    @override(SingleAgentEnvRunner)
+    def get_state(
+        self,
+        components: Optional[Union[str, Collection[str]]] = None,
+        *,
+        not_components: Optional[Union[str, Collection[str]]] = None,
+        **kwargs,
+    ) -> StateDict:
+        state = super().get_state(components, not_components=not_components, **kwargs)
+        # Weight syncs and connector-state syncs name their components, so they skip this.
+        if self._check_component(SAMPLING_STATE, components, not_components) and self.env is not None:
+            state[SAMPLING_STATE] = self._sampling_state()
+        return state
+
+    @override(SingleAgentEnvRunner)
+    def set_state(self, state: StateDict) -> None:
+        super().set_state(state)
+        sampling = state.get(SAMPLING_STATE)
+        if sampling is None or self.env is None:
+            return
+        torch.set_rng_state(sampling["torch_rng"])
+        if sampling["env"] is None:  # not picklable: start fresh episodes, as RLlib would
+            self._needs_initial_reset = True
+            return
+        self.env.close()
+        self.env = pickle.loads(sampling["env"])
+        for name, value in pickle.loads(sampling["carried"]).items():
+            setattr(self, name, value)
+
+    def _sampling_state(self) -> dict[str, Any]:
+        try:
+            env = _dumps(self.env)
+        except Exception as error:  # noqa: BLE001 - any env; the run goes on without exact resume
+            logger.warning("The env cannot be pickled (%s); a run resumed from this checkpoint starts "
+                           "new episodes instead of continuing the open ones.", error)
+            env = None
+        carried = {name: getattr(self, name) for name in _CARRIED} if env is not None else {}
+        return {"env": env, "carried": pickle.dumps(carried), "torch_rng": torch.get_rng_state()}
