@@ -325,3 +325,48 @@ def test_the_gradient_step_count_survives_the_learners_checkpoint_state():
     fresh = build_learner()
     fresh.set_state(state)
     assert (fresh._gradient_steps, fresh._gradient_steps_at_last_sync) == (7, 0)
+
+
+def test_the_columnar_buffers_checkpoint_keeps_only_used_leaves_and_restores_the_trees_exactly():
+    import pickle
+
+    from rllib_prefvec.algorithm.columnar_replay_buffer import ColumnarPrioritizedEpisodeReplayBuffer
+
+    def buffer():
+        return ColumnarPrioritizedEpisodeReplayBuffer(capacity=5000, alpha=0.9)
+
+    original = buffer()
+    original.add(list(random_chain_episodes(n=30, seed=3).episodes))
+    original.sample_transitions(num_items=40)
+    original.update_priorities(np.linspace(0.01, 5.0, 40))
+    state = original.get_state()
+    restored = buffer()
+    restored.set_state(pickle.loads(pickle.dumps(state)))
+
+    assert restored._sum_segment.value == original._sum_segment.value  # every node, bit for bit
+    assert restored._min_segment.value == original._min_segment.value
+    assert list(restored._free_nodes) == list(original._free_nodes)
+    assert restored._free_nodes.maxlen == original._free_nodes.maxlen
+    assert len(state["_sum_segment"]["leaves"]) == original.get_num_timesteps()
+    # RLlib's layout pickles the whole trees: 2 x 16,384 floats each at this capacity.
+    rllib_state = super(ColumnarPrioritizedEpisodeReplayBuffer, original).get_state()
+    assert len(pickle.dumps(state)) < len(pickle.dumps(rllib_state)) / 3
+    original.rng, restored.rng = np.random.default_rng(5), np.random.default_rng(5)
+    drawn, redrawn = original.sample_transitions(num_items=64), restored.sample_transitions(num_items=64)
+    assert all(np.array_equal(drawn[key], redrawn[key]) for key in drawn)
+
+
+def test_the_free_node_list_round_trips_after_evictions_put_nodes_back_in_front():
+    from rllib_prefvec.algorithm.columnar_replay_buffer import ColumnarPrioritizedEpisodeReplayBuffer
+
+    small = ColumnarPrioritizedEpisodeReplayBuffer(capacity=100, alpha=0.9)  # evicts old episodes
+    episodes = list(random_chain_episodes(n=40, seed=1).episodes)  # 228 steps
+    for start in range(0, 40, 5):
+        small.add(episodes[start:start + 5])
+    assert small._num_episodes_evicted > 0
+    state = small.get_state()
+    assert len(state["_free_nodes"]["head"]) > 0  # the evicted nodes, in front of the unused run
+    restored = ColumnarPrioritizedEpisodeReplayBuffer(capacity=100, alpha=0.9)
+    restored.set_state(state)
+    assert list(restored._free_nodes) == list(small._free_nodes)
+    assert restored._sum_segment.value == small._sum_segment.value

@@ -10,7 +10,8 @@ over them — the two steps that cost PrefVeC ~15x its maths.
 
 from __future__ import annotations
 
-from typing import Dict
+from collections import deque
+from typing import Any, Dict
 
 import numpy as np
 from ray.rllib.core.columns import Columns
@@ -71,3 +72,35 @@ class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
             Columns.TRUNCATEDS: np.asarray(truncateds, dtype=bool),
             WEIGHTS: weights.astype(np.float32),
         }
+
+    # Checkpoints. RLlib's state holds both segment trees and the free-node list in full: about
+    # 2 million Python floats per tree and 1 million node ids at the default capacity (~43 MB
+    # pickled) however little is stored. Only the leaves in use carry information; the inner
+    # nodes are recomputed from them exactly as the buffer computes them.
+    def get_state(self) -> Dict[str, Any]:
+        state = super().get_state()
+        used = np.fromiter(self._tree_idx_to_sample_idx, dtype=np.int64)
+        leaves = used + self._sum_segment.capacity
+        state["_sum_segment"] = {"leaves": used, "values": np.asarray(self._sum_segment.value)[leaves]}
+        state["_min_segment"] = {"leaves": used, "values": np.asarray(self._min_segment.value)[leaves]}
+        # The free nodes end in one increasing run (those never used yet): stored as its bounds.
+        nodes = np.fromiter(self._free_nodes, dtype=np.int64)
+        breaks = np.flatnonzero(np.diff(nodes) != 1)
+        run_start = int(breaks[-1]) + 1 if len(breaks) else 0
+        run = (int(nodes[run_start]), int(nodes[-1]) + 1) if len(nodes) else (0, 0)
+        state["_free_nodes"] = {"head": nodes[:run_start], "run": run}
+        return state
+
+    def set_state(self, state: Dict[str, Any]) -> None:
+        trees = {"_sum_segment": state["_sum_segment"], "_min_segment": state["_min_segment"]}
+        if not isinstance(trees["_sum_segment"], dict):  # RLlib's own full layout
+            return super().set_state(state)
+        empty = {name: type(getattr(self, name))(getattr(self, name).capacity) for name in trees}
+        maxlen = self._free_nodes.maxlen  # RLlib's set_state drops it
+        super().set_state({**state, **{name: tree.get_state() for name, tree in empty.items()},
+                           "_free_nodes": state["_free_nodes"]["head"].tolist() + list(range(*state["_free_nodes"]["run"]))})
+        self._free_nodes = deque(self._free_nodes, maxlen=maxlen)
+        for name, saved in trees.items():
+            tree = getattr(self, name)
+            for leaf, value in zip(saved["leaves"].tolist(), saved["values"].tolist()):
+                tree[leaf] = value

@@ -236,6 +236,8 @@ def run_comparison(
                     name=name,
                     storage_path=str(storage_path),
                     failure_config=tune.FailureConfig(max_failures=0),
+                    # A PrefVeC checkpoint holds its replay buffer: keep the newest one only.
+                    checkpoint_config=tune.CheckpointConfig(num_to_keep=1),
                     callbacks=[ProgressPrinter(budget_episodes=episodes, interval_s=progress_interval_s)],
                     verbose=0,
                 ),
