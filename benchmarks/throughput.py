@@ -1,56 +1,122 @@
-"""Throughput of PrefVeC on GridWorld against RLlib's DQN and against a plain PyTorch loop.
+"""Throughput of PrefVeC on GridWorld against a plain PyTorch loop and RLlib's DQN, in one run.
 
-Prints, from one run on this machine:
-- env steps/s and gradient updates/s of PrefVeC (FastRL, one task) and of RLlib DQN with the same
-  batch (128), the same replay ratio (one update per env step), 0 env runners, after learning starts;
-  PrefVeC both with its columnar replay sampler and with RLlib's episode path;
-- updates/s of a plain PyTorch loop doing the same SF update on the same network (the limit);
-- GPI forward time for K = 1, 2, 4, 8 heads;
-- ``next_preference`` time on 50,000 states.
+Every number below comes from this one process, so the ratios hold even on a machine whose speed
+changes from day to day. All RLlib columns run on GridWorld with 0 env runners, batch 128 and the
+same replay ratio: the paper's 10 updates per 20-step episode, i.e. ``REPLAY_RATIO`` = 0.5
+gradient updates per sampled env step (``baselines.rllib_baselines.paper_updates_per_env_step``).
+Each is measured after learning has started.
 
-    .venv/bin/python benchmarks/throughput.py [--seconds 60]
+- the plain loop (the limit): the same ψ network and SF update as PrefVeC's defaults (one MLP per
+  task and feature, squared TD error summed over the batch, AMSGrad, gradients clamped to
+  [-1, 1]), on tensors already in memory; and ε-greedy GridWorld steps with a batch-1 forward;
+- PrefVeC (one task) with its columnar prioritized sampler, and with RLlib's episode path
+  (``PrioritizedEpisodeReplayBuffer`` + the learner connector);
+- RLlib DQN with the baseline's settings (``baselines/rllib_baselines.py``);
+- GPI forward time for K = 1, 2, 4, 8 heads; the published dynamic rule on 50,000 states.
 
-Targets (issue 3): PrefVeC >= 0.9x DQN throughput; 8-head GPI <= 2x one head; next_preference on
-50,000 states <= 0.5 s.
+``--end-to-end EPISODES`` also times a real ``prefvec train``-style GridWorld PrefVeC_D run (the
+paper's settings, evaluation included) and says what share of its wall time a plain loop would
+need for the same env steps and updates.
+
+    .venv/bin/python benchmarks/throughput.py [--seconds 60] [--end-to-end 5000]
 """
 
 from __future__ import annotations
 
 import argparse
+import tempfile
 import time
 
 import gymnasium as gym
 import numpy as np
 import torch
 
-from rllib_prefvec.curriculum import next_preference
+from baselines.rllib_baselines import paper_updates_per_env_step
 from rllib_prefvec.algorithm.prefvec_loss import successor_features_td_loss
 from rllib_prefvec.algorithm.successor_features_module import SuccessorFeaturesTorchModule
+from rllib_prefvec.curriculum import next_preference_published
+from rllib_prefvec.harness.registry import ENVS
 
+GRIDWORLD = ENVS["gridworld"]
 BATCH = 128
-OBS, ACTIONS, FEATURES = 300, 5, 2
+REPLAY_RATIO = paper_updates_per_env_step(GRIDWORLD.max_episode_steps)
+W_TARGET = [-1000.0, 1.0]
+
+
+def make_module(num_tasks: int) -> SuccessorFeaturesTorchModule:
+    """PrefVeC's ψ module for GridWorld with the default network (one MLP per task and feature)."""
+    env = gym.make(GRIDWORLD.gym_id)
+    module = SuccessorFeaturesTorchModule(
+        observation_space=env.observation_space,
+        action_space=env.action_space,
+        model_config={"num_tasks": num_tasks, "target_preference": W_TARGET, "initial_preferences": [[0.0, 1.0]],
+                      "hiddens": [64, 32], "output_activation": "sigmoid", "network": "per_feature"},
+    )
+    module.make_target_networks()
+    return module
+
+
+def plain_loop_updates_per_s(seconds: float) -> float:
+    """PrefVeC's default SF update in a plain PyTorch loop, data already in tensors."""
+    module = make_module(num_tasks=6)
+    optimizer = torch.optim.Adam(module.psi_net.parameters(), lr=1e-3, amsgrad=True)
+    obs_dim = module.observation_space.shape[0]
+    obs, next_obs = torch.rand(BATCH, obs_dim), torch.rand(BATCH, obs_dim)
+    actions, phi = torch.randint(module.action_space.n, (BATCH,)), torch.rand(BATCH, len(W_TARGET))
+    terminated, weights, w = torch.zeros(BATCH, dtype=torch.bool), torch.ones(BATCH), torch.tensor(W_TARGET)
+    updates, started = 0, time.monotonic()
+    while time.monotonic() - started < seconds:
+        psi = module._psi_from(module.psi_net, obs, 0)
+        with torch.no_grad():
+            psi_next = module._psi_from(module._target_psi_net, next_obs, 0)
+        loss, _ = successor_features_td_loss(psi, actions, phi, psi_next, terminated, w, 0.99, weights,
+                                             td_loss="squared", reduction="sum")
+        optimizer.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_value_(module.psi_net.parameters(), 1.0)
+        optimizer.step()
+        updates += 1
+    return updates / (time.monotonic() - started)
+
+
+def plain_loop_env_steps_per_s(seconds: float, epsilon: float = 0.1) -> float:
+    """ε-greedy GridWorld steps with a batch-1 forward of the module, resets included."""
+    module, env = make_module(num_tasks=1), gym.make(GRIDWORLD.gym_id)
+    rng = np.random.default_rng(0)
+    obs, _ = env.reset(seed=0)
+    steps, started = 0, time.monotonic()
+    with torch.no_grad():
+        while time.monotonic() - started < seconds:
+            if rng.random() < epsilon:
+                action = int(rng.integers(module.action_space.n))
+            else:
+                action = int(module.gpi_actions(torch.as_tensor(obs)[None])[0])
+            obs, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                obs, _ = env.reset()
+            steps += 1
+    return steps / (time.monotonic() - started)
 
 
 def rllib_throughput(algo_name: str, seconds: float) -> dict[str, float]:
-    """Env steps/s and updates/s of one RLlib algorithm, measured after learning has started."""
+    """Env steps/s and updates/s of one RLlib algorithm at ``REPLAY_RATIO``, after learning starts."""
     import ray
 
     from baselines.rllib_baselines import dqn_config
     from rllib_prefvec import PrefVeCConfig
     from rllib_prefvec.envs.tune_registration import register_tune_env
     from rllib_prefvec.harness.training import TrialSettings
-    from rllib_prefvec.harness.registry import ENVS
 
     ray.init(num_cpus=2, include_dashboard=False, ignore_reinit_error=True)
-    env_id = register_tune_env("prefvec/GridWorld-v0")
-    if algo_name == "dqn":
-        config = dqn_config(TrialSettings(env=ENVS["gridworld"], episodes=1)).environment(env_id)
+    env_id = register_tune_env(GRIDWORLD.gym_id)
+    if algo_name == "dqn":  # its own config already does REPLAY_RATIO (its training_intensity)
+        config = dqn_config(TrialSettings(env=GRIDWORLD, episodes=1)).environment(env_id)
     else:
         config = (
             PrefVeCConfig()
             .environment(env_id)
             .curriculum(mode="none", budget_episodes=10**9)
-            .training(updates_per_env_step=1.0)  # DQN's replay ratio instead of 10 per episode
+            .training(updates_per_env_step=REPLAY_RATIO)
         )
         if algo_name == "prefvec_episode_path":  # RLlib's own buffer: one episode per transition
             config.training(replay_buffer_config={**config.replay_buffer_config, "type": "PrioritizedEpisodeReplayBuffer"})
@@ -59,8 +125,8 @@ def rllib_throughput(algo_name: str, seconds: float) -> dict[str, float]:
     try:
         while algo.local_replay_buffer.get_num_timesteps() < 2 * 1280:
             algo.train()
-        first = algo.train()
-        started, start_result = time.monotonic(), first
+        start_result = algo.train()
+        started = time.monotonic()
         while time.monotonic() - started < seconds:
             last = algo.train()
         elapsed = time.monotonic() - started
@@ -68,48 +134,36 @@ def rllib_throughput(algo_name: str, seconds: float) -> dict[str, float]:
         algo.stop()
         ray.shutdown()
     steps = last["env_runners"]["num_env_steps_sampled_lifetime"] - start_result["env_runners"]["num_env_steps_sampled_lifetime"]
-    trained_key = "num_module_steps_trained_lifetime"
-    module = "default_policy"
+    trained_key, module = "num_module_steps_trained_lifetime", "default_policy"
     trained = last["learners"][module][trained_key] - start_result["learners"][module][trained_key]
     return {"env_steps_per_s": steps / elapsed, "updates_per_s": trained / BATCH / elapsed}
 
 
-def plain_loop_updates_per_s(seconds: float) -> float:
-    """The same SF update on the same network in a plain PyTorch loop, data already in tensors."""
-    module = make_module(num_tasks=6)
-    optimizer = torch.optim.Adam(module.psi_net.parameters(), lr=1e-3)
-    obs, next_obs = torch.rand(BATCH, OBS), torch.rand(BATCH, OBS)
-    actions, phi = torch.randint(ACTIONS, (BATCH,)), torch.rand(BATCH, FEATURES)
-    terminated, weights, w = torch.zeros(BATCH, dtype=torch.bool), torch.ones(BATCH), torch.tensor([-1000.0, 1.0])
-    updates, started = 0, time.monotonic()
-    while time.monotonic() - started < seconds:
-        psi = module._psi_from(module.psi_net, obs, 0)
-        with torch.no_grad():
-            psi_next = module._psi_from(module._target_psi_net, next_obs, 0)
-        loss, _ = successor_features_td_loss(psi, actions, phi, psi_next, terminated, w, 0.99, weights)
-        optimizer.zero_grad()
-        loss.backward()
-        optimizer.step()
-        updates += 1
-    return updates / (time.monotonic() - started)
+def end_to_end(episodes: int, plain_update_s: float, plain_step_s: float) -> None:
+    """A real PrefVeC_D GridWorld run of ``episodes`` (paper settings), against the plain loop's cost."""
+    from rllib_prefvec.harness.training import run_training
 
-
-def make_module(num_tasks: int) -> SuccessorFeaturesTorchModule:
-    module = SuccessorFeaturesTorchModule(
-        observation_space=gym.spaces.Box(0.0, 1.0, (OBS,), np.float32),
-        action_space=gym.spaces.Discrete(ACTIONS),
-        model_config={"num_tasks": num_tasks, "target_preference": [-1000.0, 1.0],
-                      "initial_preferences": [[0.0, 1.0]], "hiddens": [64, 32], "output_activation": "sigmoid"},
-    )
-    module.make_target_networks()
-    return module
+    with tempfile.TemporaryDirectory() as storage:
+        started = time.monotonic()
+        outcome = run_training(env="gridworld", algo="prefvec_d", episodes=episodes, seed=0, storage=storage,
+                               progress_interval_s=10**9)
+        wall = time.monotonic() - started
+    if outcome.error is not None:
+        raise SystemExit(f"the end-to-end run failed: {outcome.error}")
+    result = outcome.last_result
+    steps = result["env_steps_total"]
+    updates = result["learners"]["default_policy"]["num_module_steps_trained_lifetime"] / BATCH
+    plain = steps * plain_step_s + updates * plain_update_s
+    print(f"end to end, PrefVeC_D, {result['episodes_total']} episodes: {wall:.0f} s wall "
+          f"({result['episodes_total'] / wall:.2f} episodes/s), {steps} env steps, {updates:.0f} updates; "
+          f"a plain loop needs {plain:.0f} s for those = {plain / wall:.0%} of the wall time")
 
 
 def gpi_forward_ms(num_tasks: int, batch: int = 32, repeats: int = 2000) -> float:
     """Mean time of one GPI forward over all ``num_tasks`` heads, batch of ``batch`` observations."""
     module = make_module(num_tasks)
     module.active_task.fill_(num_tasks - 1)
-    obs = torch.rand(batch, OBS)
+    obs = torch.rand(batch, module.observation_space.shape[0])
     with torch.no_grad():
         for _ in range(50):
             module.gpi_actions(obs)
@@ -119,31 +173,42 @@ def gpi_forward_ms(num_tasks: int, batch: int = 32, repeats: int = 2000) -> floa
     return (time.perf_counter() - started) / repeats * 1e3
 
 
-def next_preference_s(num_states: int = 50_000) -> float:
-    rng = np.random.default_rng(0)
-    psi = rng.random((num_states, ACTIONS, FEATURES))
+def dynamic_rule_s(num_states: int = 50_000) -> float:
+    """The published dynamic rule (the default) on ``num_states`` states of GridWorld's shape."""
+    psi = np.random.default_rng(0).random((num_states, 5, len(W_TARGET)))
     started = time.perf_counter()
-    next_preference(psi, np.array([0.0, 1.0]), np.array([-1000.0, 1.0]), rho=0.1)
+    next_preference_published(psi, np.array([0.0, 1.0]), np.array(W_TARGET), rho=0.1)
     return time.perf_counter() - started
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="measuring time per algorithm")
+    parser.add_argument("--end-to-end", type=int, default=0, metavar="EPISODES",
+                        help="also time a PrefVeC_D GridWorld run of this many episodes (0: skip)")
     args = parser.parse_args()
     torch.set_num_threads(1)
 
-    plain = plain_loop_updates_per_s(min(args.seconds, 20.0))
-    print(f"plain PyTorch SF update loop: {plain:.0f} updates/s (batch {BATCH})")
+    updates = plain_loop_updates_per_s(min(args.seconds, 20.0))
+    steps = plain_loop_env_steps_per_s(min(args.seconds, 20.0))
+    print(f"replay ratio of every RLlib column: {REPLAY_RATIO} updates per env step, batch {BATCH}, 0 env runners")
+    plain_at_ratio = 1 / (1 / steps + REPLAY_RATIO / updates)  # env steps/s, each with its updates
+    print(f"plain loop: {updates:.0f} updates/s, {steps:.0f} ε-greedy env steps/s; at the replay ratio "
+          f"{plain_at_ratio:.0f} env steps/s")
     for batch in (1, 32):  # 1: an env runner acting; 32: a batch of states
         times = {k: gpi_forward_ms(k, batch=batch) for k in (1, 2, 4, 8)}
         print(f"GPI forward, batch {batch}: " + ", ".join(f"K={k} {ms:.3f} ms" for k, ms in times.items())
               + f" (K=8 / K=1 = {times[8] / times[1]:.2f}x)")
-    print(f"next_preference on 50,000 states: {next_preference_s():.3f} s")
-    for name in ("prefvec", "prefvec_episode_path", "dqn"):
-        numbers = rllib_throughput(name, args.seconds)
+    print(f"published dynamic rule on 50,000 states: {dynamic_rule_s():.3f} s")
+    measured = {name: rllib_throughput(name, args.seconds) for name in ("prefvec", "prefvec_episode_path", "dqn")}
+    for name, numbers in measured.items():
+        ratio = numbers["updates_per_s"] / numbers["env_steps_per_s"]
         print(f"RLlib {name}: {numbers['env_steps_per_s']:.1f} env steps/s, {numbers['updates_per_s']:.1f} updates/s "
-              f"({numbers['updates_per_s'] / plain:.1%} of the plain loop)", flush=True)
+              f"(measured ratio {ratio:.2f}; {numbers['updates_per_s'] / updates:.1%} of the plain loop's updates/s, "
+              f"{numbers['env_steps_per_s'] / plain_at_ratio:.1%} of its env steps/s at this ratio)")
+    print(f"PrefVeC / RLlib DQN updates/s: {measured['prefvec']['updates_per_s'] / measured['dqn']['updates_per_s']:.2f}x")
+    if args.end_to_end:
+        end_to_end(args.end_to_end, 1 / updates, 1 / steps)
 
 
 if __name__ == "__main__":
