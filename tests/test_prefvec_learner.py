@@ -343,12 +343,12 @@ def test_the_columnar_buffers_checkpoint_keeps_only_used_leaves_and_restores_the
     restored = buffer()
     restored.set_state(pickle.loads(pickle.dumps(state)))
 
-    assert restored._sum_segment.value == original._sum_segment.value  # every node, bit for bit
-    assert restored._min_segment.value == original._min_segment.value
+    assert np.array_equal(restored._sum_segment.value, original._sum_segment.value)  # every node, bit for bit
+    assert np.array_equal(restored._min_segment.value, original._min_segment.value)
     assert list(restored._free_nodes) == list(original._free_nodes)
     assert restored._free_nodes.maxlen == original._free_nodes.maxlen
     assert len(state["_sum_segment"]["leaves"]) == original.get_num_timesteps()
-    # RLlib's layout pickles the whole trees: 2 x 16,384 floats each at this capacity.
+    # RLlib's layout pickles the whole trees (2 x 16,384 nodes each at this capacity) and node list.
     rllib_state = super(ColumnarPrioritizedEpisodeReplayBuffer, original).get_state()
     assert len(pickle.dumps(state)) < len(pickle.dumps(rllib_state)) / 3
     original.rng, restored.rng = np.random.default_rng(5), np.random.default_rng(5)
@@ -369,4 +369,4 @@ def test_the_free_node_list_round_trips_after_evictions_put_nodes_back_in_front(
     restored = ColumnarPrioritizedEpisodeReplayBuffer(capacity=100, alpha=0.9)
     restored.set_state(state)
     assert list(restored._free_nodes) == list(small._free_nodes)
-    assert restored._sum_segment.value == small._sum_segment.value
+    assert np.array_equal(restored._sum_segment.value, small._sum_segment.value)

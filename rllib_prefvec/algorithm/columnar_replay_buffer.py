@@ -1,11 +1,13 @@
-"""RLlib's PrioritizedEpisodeReplayBuffer with a sampler that returns columns.
+"""RLlib's PrioritizedEpisodeReplayBuffer with batched priority trees and a sampler that returns columns.
 
-Storage, the sum/min segment trees, max-priority insertion and ``update_priorities`` are RLlib's.
-The only addition is ``sample_transitions``: the same proportional draw as ``sample()`` with
-``n_step=1`` (same random numbers, same importance weights, same ``_last_sampled_indices`` for the
-priority update), but it returns numpy columns (obs, next obs, action, phi, terminated, weight)
-instead of building one ``SingleAgentEpisode`` per transition and running the learner connector
-over them — the two steps that cost PrefVeC ~15x its maths.
+Storage, max-priority insertion and eviction are RLlib's. Three things differ:
+- the sum/min segment trees keep their nodes in numpy (``array_segment_tree``), so a learner
+  call's 1,280 draws and priority updates are a few array operations, in float64;
+- ``update_priorities`` is RLlib's rule as one batched update;
+- ``sample_transitions`` is the same proportional draw as ``sample()`` with ``n_step=1`` (the same
+  random numbers, importance weights and ``_last_sampled_indices``) but returns numpy columns
+  (obs, next obs, action, phi, terminated, weight) instead of one ``SingleAgentEpisode`` per
+  transition for the learner connector.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import numpy as np
 from ray.rllib.core.columns import Columns
 from ray.rllib.utils.replay_buffers.prioritized_episode_buffer import PrioritizedEpisodeReplayBuffer
 
+from rllib_prefvec.algorithm.array_segment_tree import ArrayMinSegmentTree, ArraySumSegmentTree
 from rllib_prefvec.constants import PHI
 
 WEIGHTS = "weights"
@@ -24,6 +27,27 @@ WEIGHTS = "weights"
 
 class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
     """A PrioritizedEpisodeReplayBuffer that can also sample one-step transitions as columns."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._sum_segment = ArraySumSegmentTree(self._sum_segment.capacity)
+        self._min_segment = ArrayMinSegmentTree(self._min_segment.capacity)
+
+    def update_priorities(self, priorities: np.ndarray, module_id: Any = None) -> None:
+        """RLlib's ``update_priorities`` for the last sampled batch, as one batched tree update.
+
+        Same rule: each priority floored at 1e-12 and raised to α, a repeated transition keeps its
+        last priority, and the running maximum (new transitions' priority) grows. In float64,
+        where RLlib's scalar loop computes in the priorities' own dtype (float32 here).
+        """
+        assert len(priorities) == len(self._last_sampled_indices)
+        floored = np.maximum(np.asarray(priorities, dtype=np.float64), 1e-12)
+        indices = np.asarray(self._last_sampled_indices, dtype=np.int64)
+        assert ((indices >= 0) & (indices < self._sum_segment.capacity)).all()
+        self._sum_segment.set_leaves(indices, floored**self._alpha)
+        self._min_segment.set_leaves(indices, floored**self._alpha)
+        self._max_priority = max(self._max_priority, float(floored.max()))
+        self._last_sampled_indices.clear()
 
     def sample_transitions(self, num_items: int, beta: float = 0.0, normalize_per: int | None = None) -> Dict[str, np.ndarray]:
         """Draw ``num_items`` transitions by priority; returns a dict of columns of length ``num_items``.
@@ -35,30 +59,33 @@ class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
         published code's ``PrioritizedReplayBuffer.sample``).
         Afterwards ``update_priorities`` applies to exactly these transitions, as after ``sample()``.
         """
-        self._last_sampled_indices = []
         total_segment_sum = self._sum_segment.sum()
         p_min = self._min_segment.min() / total_segment_sum
-        max_weight = (p_min * self.get_num_timesteps()) ** (-beta)
-        observations, next_observations, actions, phis, terminateds, truncateds, weights = [], [], [], [], [], [], []
-        while len(actions) < num_items:
-            random_sum = self.rng.random() * self._sum_segment.sum()
-            idx = self._sum_segment.find_prefixsum_idx(random_sum)
-            p_sample = self._sum_segment[idx] / total_segment_sum
-            weight = (p_sample * self.get_num_timesteps()) ** (-beta)
-            episode_idx, episode_ts = self._indices[self._tree_idx_to_sample_idx[idx]][:2]
-            episode = self.episodes[episode_idx - self._num_episodes_evicted]
-            if episode_ts + 1 > len(episode):
-                continue  # as sample(): no transition starts at the last observation
+        num_timesteps = self.get_num_timesteps()
+        max_weight = (p_min * num_timesteps) ** (-beta)
+        # The same random numbers, in the same order, as one `rng.random()` per draw; a draw that
+        # lands on an episode's last observation is skipped and replaced by the next one.
+        indices, positions = [], []
+        while len(indices) < num_items:
+            drawn = self._sum_segment.find_prefixsum_idxs(self.rng.random(num_items - len(indices)) * total_segment_sum)
+            for idx in drawn.tolist():
+                episode_idx, episode_ts = self._indices[self._tree_idx_to_sample_idx[idx]][:2]
+                episode = self.episodes[episode_idx - self._num_episodes_evicted]
+                if episode_ts + 1 <= len(episode):  # as sample(): no transition starts at the last observation
+                    indices.append(idx)
+                    positions.append((episode, episode_ts))
+        observations, next_observations, actions, phis, terminateds, truncateds = [], [], [], [], [], []
+        for episode, episode_ts in positions:
             observations.append(episode.get_observations(episode_ts))
             next_observations.append(episode.get_observations(episode_ts + 1))
             actions.append(episode.get_actions(episode_ts))
             phis.append(episode.get_infos(episode_ts + 1)["phi"])
             terminateds.append(episode_ts + 1 == len(episode) and episode.is_terminated)
             truncateds.append(episode_ts + 1 == len(episode) and episode.is_truncated)
-            weights.append(weight / max_weight)
-            self._last_sampled_indices.append(idx)
+        probabilities = self._sum_segment.value[np.asarray(indices) + self._sum_segment.capacity] / total_segment_sum
+        weights = (probabilities * num_timesteps) ** (-beta) / max_weight
+        self._last_sampled_indices = indices
         self.sampled_timesteps += num_items
-        weights = np.asarray(weights, dtype=np.float64)
         if normalize_per:
             for start in range(0, num_items, normalize_per):
                 chunk = weights[start:start + normalize_per]

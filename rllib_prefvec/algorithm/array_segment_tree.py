@@ -1,0 +1,104 @@
+"""RLlib's sum and min segment trees with numpy storage and batched draws and updates.
+
+RLlib's trees (``ray.rllib.execution.segment_tree``) keep their nodes in a Python list and walk
+one path per call: a learner call of 10 minibatches of 128 costs 1,280 prefix-sum descents and
+2 × 1,280 leaf-to-root updates in Python, about 40 % of a real GridWorld run's time. These
+subclasses store the same array (``value``, root at 1, leaves from ``capacity``) as float64 numpy
+and add ``find_prefixsum_idxs`` and ``set_leaves``, which take the scalar methods' steps for a
+whole batch, level by level (a test checks them against the scalar ones). The scalar API stays
+for RLlib's own code paths (``add``, ``sample``). RLlib's list holds whatever type arrives
+(float32 priorities make it compute in float32); these always compute in float64.
+
+torchrl's and cpprb's compiled trees would be faster still, but neither is on the project's
+package index.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Optional
+
+import numpy as np
+from ray.rllib.execution.segment_tree import MinSegmentTree, SumSegmentTree
+
+
+class _ArrayStorage:
+    """The numpy storage and the batched leaf update shared by both trees."""
+
+    capacity: int
+    neutral_element: float
+    _combine: Any  # numpy ufunc equal to the tree's ``operation`` on floats
+
+    def _init_storage(self) -> None:
+        self.value = np.full(2 * self.capacity, self.neutral_element, dtype=np.float64)
+
+    def __setitem__(self, idx: int, val: float) -> None:
+        assert 0 <= idx < self.capacity, f"idx={idx} capacity={self.capacity}"
+        self.set_leaves(np.array([idx]), np.array([val], dtype=np.float64))
+
+    def __getitem__(self, idx: int) -> float:
+        assert 0 <= idx < self.capacity
+        return float(self.value[idx + self.capacity])
+
+    def set_leaves(self, indices: np.ndarray, values: np.ndarray) -> None:
+        """``tree[i] = v`` for every pair, in order (a repeated index keeps its last value)."""
+        indices = np.asarray(indices, dtype=np.int64)
+        # The last occurrence of each index wins, as with one assignment after the other.
+        last = len(indices) - 1 - np.unique(indices[::-1], return_index=True)[1]
+        nodes = indices[last] + self.capacity
+        self.value[nodes] = np.asarray(values, dtype=np.float64)[last]
+        while nodes[0] > 1:  # every leaf is at the same depth, so each step is one level up
+            nodes = np.unique(nodes >> 1)
+            self.value[nodes] = self._combine(self.value[2 * nodes], self.value[2 * nodes + 1])
+
+    def get_state(self) -> np.ndarray:
+        return self.value
+
+    def set_state(self, state) -> None:
+        assert len(state) == self.capacity * 2
+        self.value = np.array(state, dtype=np.float64)
+
+
+class ArraySumSegmentTree(_ArrayStorage, SumSegmentTree):
+    """``SumSegmentTree`` in numpy, with ``find_prefixsum_idxs`` for a batch of draws."""
+
+    _combine = np.add
+
+    def __init__(self, capacity: int):
+        super().__init__(capacity)
+        self._init_storage()
+
+    def sum(self, start: int = 0, end: Optional[int] = None) -> float:
+        if start == 0 and end is None:
+            return float(self.value[1])  # what reduce() returns for the whole range: 0.0 + root
+        return super().sum(start, end)
+
+    def find_prefixsum_idx(self, prefixsum: float) -> int:
+        assert 0 <= prefixsum <= self.sum() + 1e-5
+        return int(self.find_prefixsum_idxs(np.array([prefixsum]))[0])
+
+    def find_prefixsum_idxs(self, prefixsums: np.ndarray) -> np.ndarray:
+        """``find_prefixsum_idx`` of every element, with the same clipping and float steps."""
+        total = self.value[1]
+        remaining = np.where(prefixsums >= total, total - 1e-5, np.asarray(prefixsums, dtype=np.float64))
+        idx = np.ones(len(remaining), dtype=np.int64)
+        for _ in range(int(np.log2(self.capacity))):  # every leaf is at the same depth
+            left = self.value[2 * idx]
+            go_left = left > remaining
+            remaining = np.where(go_left, remaining, remaining - left)
+            idx = np.where(go_left, 2 * idx, 2 * idx + 1)
+        return idx - self.capacity
+
+
+class ArrayMinSegmentTree(_ArrayStorage, MinSegmentTree):
+    """``MinSegmentTree`` in numpy."""
+
+    _combine = np.minimum
+
+    def __init__(self, capacity: int):
+        super().__init__(capacity)
+        self._init_storage()
+
+    def min(self, start: int = 0, end: Optional[int] = None) -> float:
+        if start == 0 and end is None:
+            return float(self.value[1])  # what reduce() returns for the whole range: min(inf, root)
+        return super().min(start, end)
