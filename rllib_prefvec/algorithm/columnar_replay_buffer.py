@@ -1,13 +1,13 @@
 """RLlib's PrioritizedEpisodeReplayBuffer with batched priority trees and a sampler that returns columns.
 
-Storage, max-priority insertion and eviction are RLlib's. Three things differ:
-- the sum/min segment trees keep their nodes in numpy (``array_segment_tree``), so a learner
-  call's 1,280 draws and priority updates are a few array operations, in float64;
-- ``update_priorities`` is RLlib's rule as one batched update;
-- ``sample_transitions`` is the same proportional draw as ``sample()`` with ``n_step=1`` (the same
-  random numbers, importance weights and ``_last_sampled_indices``) but returns numpy columns
-  (obs, next obs, action, phi, terminated, weight) instead of one ``SingleAgentEpisode`` per
-  transition for the learner connector.
+Storage of episodes, max-priority insertion and eviction are RLlib's. What differs:
+- the sum/min segment trees keep their nodes in numpy (``array_segment_tree``), and
+  ``update_priorities`` is RLlib's rule as one batched update, in float64;
+- ``add`` also writes each new transition once into preallocated columns (obs, next obs, action,
+  phi, terminated, truncated; one row per tree index), and ``sample_transitions`` draws a whole
+  batch by priority and returns those rows with their importance weights. RLlib's ``sample()``
+  builds one ``SingleAgentEpisode`` per drawn transition for the learner connector instead.
+The columns double the memory of the stored observations; checkpoints do not hold them.
 """
 
 from __future__ import annotations
@@ -23,6 +23,14 @@ from rllib_prefvec.algorithm.array_segment_tree import ArrayMinSegmentTree, Arra
 from rllib_prefvec.constants import PHI
 
 WEIGHTS = "weights"
+COLUMN_DTYPES = {
+    Columns.OBS: np.float32,
+    Columns.NEXT_OBS: np.float32,
+    Columns.ACTIONS: np.int64,
+    PHI: np.float32,
+    Columns.TERMINATEDS: bool,
+    Columns.TRUNCATEDS: bool,
+}
 
 
 class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
@@ -32,6 +40,48 @@ class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
         super().__init__(*args, **kwargs)
         self._sum_segment = ArraySumSegmentTree(self._sum_segment.capacity)
         self._min_segment = ArrayMinSegmentTree(self._min_segment.capacity)
+        self._columns: Dict[str, np.ndarray] = {}  # one row per segment-tree index
+        self._row_source = np.zeros((0, 2), dtype=np.int64)  # (episode index, timestep) written to each row
+
+    def add(self, episodes, weight: float | None = None) -> None:
+        """RLlib's ``add``, then each new transition written once into the columns ``sample_transitions`` reads."""
+        super().add(episodes, weight)
+        # RLlib appends the new transitions' (episode, timestep, tree index) at the end of
+        # `_indices`; walk back until a row already holds its transition.
+        new = []
+        for episode_idx, episode_ts, row in reversed(self._indices):
+            if row < len(self._row_source) and tuple(self._row_source[row]) == (episode_idx, episode_ts):
+                break
+            new.append((episode_idx, episode_ts, row))
+        if new:
+            self._write_rows(new)
+
+    def _write_rows(self, entries) -> None:
+        rows = np.array([row for _, _, row in entries], dtype=np.int64)
+        values = {name: [] for name in (Columns.OBS, Columns.NEXT_OBS, Columns.ACTIONS, PHI, Columns.TERMINATEDS,
+                                        Columns.TRUNCATEDS)}
+        for episode_idx, episode_ts, _ in entries:
+            episode = self.episodes[episode_idx - self._num_episodes_evicted]
+            last = episode_ts + 1 == len(episode)
+            values[Columns.OBS].append(episode.get_observations(episode_ts))
+            values[Columns.NEXT_OBS].append(episode.get_observations(episode_ts + 1))
+            values[Columns.ACTIONS].append(episode.get_actions(episode_ts))
+            values[PHI].append(episode.get_infos(episode_ts + 1)["phi"])
+            values[Columns.TERMINATEDS].append(last and episode.is_terminated)
+            values[Columns.TRUNCATEDS].append(last and episode.is_truncated)
+        needed = int(rows.max()) + 1
+        if needed > len(self._row_source):  # grow by doubling: rows are tree indices, handed out low first
+            size = max(needed, 2 * len(self._row_source), 1024)
+            self._row_source = np.concatenate([self._row_source, np.full((size - len(self._row_source), 2), -1)])
+            for name, items in values.items():
+                sample = np.asarray(items[0], dtype=COLUMN_DTYPES[name])
+                grown = np.zeros((size, *sample.shape), dtype=sample.dtype)
+                if name in self._columns:
+                    grown[: len(self._columns[name])] = self._columns[name]
+                self._columns[name] = grown
+        for name, items in values.items():
+            self._columns[name][rows] = np.asarray(items, dtype=COLUMN_DTYPES[name])
+        self._row_source[rows] = [(episode_idx, episode_ts) for episode_idx, episode_ts, _ in entries]
 
     def update_priorities(self, priorities: np.ndarray, module_id: Any = None) -> None:
         """RLlib's ``update_priorities`` for the last sampled batch, as one batched tree update.
@@ -63,42 +113,17 @@ class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
         p_min = self._min_segment.min() / total_segment_sum
         num_timesteps = self.get_num_timesteps()
         max_weight = (p_min * num_timesteps) ** (-beta)
-        # The same random numbers, in the same order, as one `rng.random()` per draw; a draw that
-        # lands on an episode's last observation is skipped and replaced by the next one.
-        indices, positions = [], []
-        while len(indices) < num_items:
-            drawn = self._sum_segment.find_prefixsum_idxs(self.rng.random(num_items - len(indices)) * total_segment_sum)
-            for idx in drawn.tolist():
-                episode_idx, episode_ts = self._indices[self._tree_idx_to_sample_idx[idx]][:2]
-                episode = self.episodes[episode_idx - self._num_episodes_evicted]
-                if episode_ts + 1 <= len(episode):  # as sample(): no transition starts at the last observation
-                    indices.append(idx)
-                    positions.append((episode, episode_ts))
-        observations, next_observations, actions, phis, terminateds, truncateds = [], [], [], [], [], []
-        for episode, episode_ts in positions:
-            observations.append(episode.get_observations(episode_ts))
-            next_observations.append(episode.get_observations(episode_ts + 1))
-            actions.append(episode.get_actions(episode_ts))
-            phis.append(episode.get_infos(episode_ts + 1)["phi"])
-            terminateds.append(episode_ts + 1 == len(episode) and episode.is_terminated)
-            truncateds.append(episode_ts + 1 == len(episode) and episode.is_truncated)
+        indices = self._sum_segment.find_prefixsum_idxs(self.rng.random(num_items) * total_segment_sum)
         probabilities = self._sum_segment.value[np.asarray(indices) + self._sum_segment.capacity] / total_segment_sum
         weights = (probabilities * num_timesteps) ** (-beta) / max_weight
-        self._last_sampled_indices = indices
+        self._last_sampled_indices = indices.tolist()
         self.sampled_timesteps += num_items
         if normalize_per:
             for start in range(0, num_items, normalize_per):
                 chunk = weights[start:start + normalize_per]
                 weights[start:start + normalize_per] = chunk / chunk.max()
-        return {
-            Columns.OBS: np.asarray(observations, dtype=np.float32),
-            Columns.NEXT_OBS: np.asarray(next_observations, dtype=np.float32),
-            Columns.ACTIONS: np.asarray(actions, dtype=np.int64),
-            PHI: np.asarray(phis, dtype=np.float32),
-            Columns.TERMINATEDS: np.asarray(terminateds, dtype=bool),
-            Columns.TRUNCATEDS: np.asarray(truncateds, dtype=bool),
-            WEIGHTS: weights.astype(np.float32),
-        }
+        columns = {name: column[indices] for name, column in self._columns.items()}
+        return {**columns, WEIGHTS: weights.astype(np.float32)}
 
     # Checkpoints. RLlib's state holds both segment trees and the free-node list in full: about
     # 2 million Python floats per tree and 1 million node ids at the default capacity (~43 MB
@@ -121,7 +146,8 @@ class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
     def set_state(self, state: Dict[str, Any]) -> None:
         trees = {"_sum_segment": state["_sum_segment"], "_min_segment": state["_min_segment"]}
         if not isinstance(trees["_sum_segment"], dict):  # RLlib's own full layout
-            return super().set_state(state)
+            super().set_state(state)
+            return self._rewrite_columns()
         empty = {name: type(getattr(self, name))(getattr(self, name).capacity) for name in trees}
         maxlen = self._free_nodes.maxlen  # RLlib's set_state drops it
         super().set_state({**state, **{name: tree.get_state() for name, tree in empty.items()},
@@ -129,5 +155,11 @@ class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
         self._free_nodes = deque(self._free_nodes, maxlen=maxlen)
         for name, saved in trees.items():
             tree = getattr(self, name)
-            for leaf, value in zip(saved["leaves"].tolist(), saved["values"].tolist()):
-                tree[leaf] = value
+            tree.set_leaves(saved["leaves"], saved["values"])
+        self._rewrite_columns()
+
+    def _rewrite_columns(self) -> None:
+        """The columns of every stored transition, from the episodes (checkpoints do not hold them)."""
+        self._columns, self._row_source = {}, np.zeros((0, 2), dtype=np.int64)
+        if self._indices:
+            self._write_rows(list(self._indices))
