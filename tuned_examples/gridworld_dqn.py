@@ -13,7 +13,8 @@ Results to expect (measured 2026-12-15, 2-core machine, seed 0, the first 6,000 
 20,000-episode run, the same terminal time limit, replay, batch, update ratio and target cadence
 as PrefVeC, 41 min with other runs sharing the cores; docs/results-gridworld.md): evaluation
 success 0.00 and collisions 0.00 at every round, and 0.000 / 0.000 over 1,000 episodes at 6,000 --
-DQN stands still, as in the paper.
+DQN stands still, as in the paper. Seeds 1 and 2, stopped at ~2,700 episodes: success 0.00 in every
+round, no collisions from ~1,000 episodes on.
 """
 
 import sys
