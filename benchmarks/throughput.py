@@ -152,7 +152,9 @@ def end_to_end(episodes: int, plain_update_s: float, plain_step_s: float) -> Non
         raise SystemExit(f"the end-to-end run failed: {outcome.error}")
     result = outcome.last_result
     steps = result["env_steps_total"]
-    updates = result["learners"]["default_policy"]["num_module_steps_trained_lifetime"] / BATCH
+    # No "learners" entry before the first update (a budget too short to fill the warm-up).
+    trained = result.get("learners", {}).get("default_policy", {}).get("num_module_steps_trained_lifetime", 0)
+    updates = trained / BATCH
     plain = steps * plain_step_s + updates * plain_update_s
     print(f"end to end, PrefVeC_D, {result['episodes_total']} episodes: {wall:.0f} s wall "
           f"({result['episodes_total'] / wall:.2f} episodes/s), {steps} env steps, {updates:.0f} updates; "
