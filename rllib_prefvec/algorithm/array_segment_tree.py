@@ -32,8 +32,14 @@ class _ArrayStorage:
         self.value = np.full(2 * self.capacity, self.neutral_element, dtype=np.float64)
 
     def __setitem__(self, idx: int, val: float) -> None:
+        # One leaf (RLlib's `add` sets each new transition's): walk its path, as RLlib's list does.
         assert 0 <= idx < self.capacity, f"idx={idx} capacity={self.capacity}"
-        self.set_leaves(np.array([idx]), np.array([val], dtype=np.float64))
+        value, node = self.value, idx + self.capacity
+        value[node] = val
+        node >>= 1
+        while node >= 1:
+            value[node] = self.operation(value[2 * node], value[2 * node + 1])
+            node >>= 1
 
     def __getitem__(self, idx: int) -> float:
         assert 0 <= idx < self.capacity
