@@ -233,3 +233,18 @@ def _alive(pid: int) -> bool:
         return False
     with open(f"/proc/{pid}/stat") as handle:  # a zombie is dead, only not yet reaped
         return handle.read().split()[2] != "Z"
+
+
+def test_a_merge_env_refuses_to_be_pickled_so_a_checkpoint_resumes_it_with_fresh_episodes():
+    import pickle
+
+    from rllib_prefvec.algorithm.resumable_env_runner import _dumps
+
+    env = MergeEnv()
+    try:
+        with pytest.raises(TypeError, match="running SUMO simulation"):
+            _dumps(env)  # what ResumableEnvRunner tries at every checkpoint
+        with pytest.raises(TypeError):
+            pickle.dumps(env)
+    finally:
+        env.close()

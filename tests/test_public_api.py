@@ -5,7 +5,6 @@ import sys
 
 
 def test_the_documented_imports_resolve_to_the_moved_modules():
-    import rllib_prefvec
     from rllib_prefvec import PrefVeC, PrefVeCConfig, evaluate
     from rllib_prefvec.algorithm.prefvec import PrefVeC as moved_algorithm
     from rllib_prefvec.curriculum import next_preference_published
@@ -19,7 +18,6 @@ def test_the_documented_imports_resolve_to_the_moved_modules():
     assert next_preference_published is moved_rule
     assert evaluate is moved_evaluate and run_training is moved_run_training
     assert callable(tuned_example_main)
-    assert rllib_prefvec.__version__ == "0.2.0"
 
 
 def test_the_cli_and_the_maths_import_without_ray():

@@ -28,7 +28,8 @@ class _ArrayStorage:
     neutral_element: float
     _combine: Any  # numpy ufunc equal to the tree's ``operation`` on floats
 
-    def _init_storage(self) -> None:
+    def __init__(self, capacity: int):
+        super().__init__(capacity)  # RLlib's tree: capacity, operation, neutral element
         self.value = np.full(2 * self.capacity, self.neutral_element, dtype=np.float64)
 
     def __setitem__(self, idx: int, val: float) -> None:
@@ -69,10 +70,6 @@ class ArraySumSegmentTree(_ArrayStorage, SumSegmentTree):
 
     _combine = np.add
 
-    def __init__(self, capacity: int):
-        super().__init__(capacity)
-        self._init_storage()
-
     def sum(self, start: int = 0, end: Optional[int] = None) -> float:
         if start == 0 and end is None:
             return float(self.value[1])  # what reduce() returns for the whole range: 0.0 + root
@@ -99,10 +96,6 @@ class ArrayMinSegmentTree(_ArrayStorage, MinSegmentTree):
     """``MinSegmentTree`` in numpy."""
 
     _combine = np.minimum
-
-    def __init__(self, capacity: int):
-        super().__init__(capacity)
-        self._init_storage()
 
     def min(self, start: int = 0, end: Optional[int] = None) -> float:
         if start == 0 and end is None:

@@ -114,7 +114,7 @@ class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
         num_timesteps = self.get_num_timesteps()
         max_weight = (p_min * num_timesteps) ** (-beta)
         indices = self._sum_segment.find_prefixsum_idxs(self.rng.random(num_items) * total_segment_sum)
-        probabilities = self._sum_segment.value[np.asarray(indices) + self._sum_segment.capacity] / total_segment_sum
+        probabilities = self._sum_segment.value[indices + self._sum_segment.capacity] / total_segment_sum
         weights = (probabilities * num_timesteps) ** (-beta) / max_weight
         self._last_sampled_indices = indices.tolist()
         self.sampled_timesteps += num_items

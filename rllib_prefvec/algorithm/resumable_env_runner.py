@@ -26,6 +26,7 @@ from gymnasium.envs.registration import EnvSpec
 from ray.rllib.env.single_agent_env_runner import SingleAgentEnvRunner
 from ray.rllib.utils.annotations import override
 from ray.rllib.utils.typing import StateDict
+from ray.util.debug import log_once
 
 logger = logging.getLogger(__name__)
 
@@ -105,8 +106,9 @@ class ResumableEnvRunner(SingleAgentEnvRunner):
         try:
             env = _dumps(self.env)
         except Exception as error:  # noqa: BLE001 - any env; the run goes on without exact resume
-            logger.warning("The env cannot be pickled (%s); a run resumed from this checkpoint starts "
-                           "new episodes instead of continuing the open ones.", error)
+            if log_once("prefvec_env_not_picklable"):  # every checkpoint would say it again
+                logger.warning("The env cannot be pickled (%s); a run resumed from a checkpoint starts "
+                               "new episodes instead of continuing the open ones.", error)
             env = None
         carried = {name: getattr(self, name) for name in _CARRIED} if env is not None else {}
         return {"env": env, "carried": pickle.dumps(carried), "torch_rng": torch.get_rng_state()}

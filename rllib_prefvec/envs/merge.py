@@ -193,6 +193,11 @@ class MergeEnv(PreferenceMixin, gym.Env):
             self._ego = None
         return observation, self.scalar_reward(phi), terminated, truncated, info
 
+    def __getstate__(self):
+        # The simulation lives in SUMO (in-process for libsumo), not in this object: a copy would
+        # claim a state it does not have. Checkpoints then resume Merge with fresh episodes.
+        raise TypeError("a Merge env holds a running SUMO simulation and cannot be pickled")
+
     def close(self) -> None:
         global _libsumo_owner
         self._close_simulation()
