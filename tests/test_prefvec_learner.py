@@ -107,17 +107,27 @@ def test_only_the_active_head_trains_and_finished_heads_stay_bit_identical():
     assert any(not torch.equal(a, b) for a, b in zip(after_task0, head_parameters(learner, 1)))
 
 
-def test_without_clearing_the_optimizer_state_adam_would_move_the_finished_head():
-    # The reason switch_task clears the optimizer state: Adam's momentum alone moves a head
-    # whose gradient is exactly zero.
-    learner = build_learner()
+def test_a_switch_restarts_adams_step_count_and_never_moves_the_finished_head():
+    # The published code builds a new optimizer per task; clearing the state at a switch does
+    # the same: the new head's bias correction starts again from step 1.
     buffer = random_chain_episodes()
-    update(learner, buffer, 20)
-    module = learner.module[DEFAULT_MODULE_ID].unwrapped()
-    module.start_task(1, [-0.5, 1.0])  # the module switch alone, optimizer state kept
-    frozen = head_parameters(learner, 0)
-    update(learner, buffer, 5)
-    assert any(not torch.equal(a, b) for a, b in zip(frozen, head_parameters(learner, 0)))
+    batches = [buffer.sample(num_items=16, n_step=1, include_infos=True) for _ in range(25)]
+    cleared, kept = build_learner(), build_learner()
+    kept.set_state(cleared.get_state())
+    for learner in (cleared, kept):
+        for episodes in batches[:20]:
+            learner.update(episodes=episodes, timesteps={"num_env_steps_sampled_lifetime": 0})
+    finished = head_parameters(cleared, 0)
+    cleared.switch_task(1, [-0.5, 1.0])
+    kept.module[DEFAULT_MODULE_ID].unwrapped().start_task(1, [-0.5, 1.0])  # the module alone: state kept
+    (optimizer,) = cleared._named_optimizers.values()
+    assert not optimizer.state
+    for learner in (cleared, kept):
+        for episodes in batches[20:]:
+            learner.update(episodes=episodes, timesteps={"num_env_steps_sampled_lifetime": 0})
+        assert all(torch.equal(a, b) for a, b in zip(finished, head_parameters(learner, 0)))
+    assert all(state["step"].item() == 5 for state in optimizer.state.values())
+    assert any(not torch.equal(a, b) for a, b in zip(head_parameters(cleared, 1), head_parameters(kept, 1)))
 
 
 def target_equals_online(learner) -> bool:
@@ -370,3 +380,26 @@ def test_the_free_node_list_round_trips_after_evictions_put_nodes_back_in_front(
     restored.set_state(state)
     assert list(restored._free_nodes) == list(small._free_nodes)
     assert np.array_equal(restored._sum_segment.value, small._sum_segment.value)
+
+
+
+def test_the_single_finiteness_check_steps_exactly_as_rllibs_per_tensor_check_and_keeps_its_nan_handling():
+    buffer = random_chain_episodes()
+    batches = [buffer.sample(num_items=16, n_step=1, include_infos=True) for _ in range(10)]
+    ours, rllibs = build_learner(), build_learner()
+    rllibs.set_state(ours.get_state())
+    rllibs._all_finite = lambda gradients_dict: False  # always RLlib's own apply_gradients
+    initial = head_parameters(ours, 0)
+    for learner in (ours, rllibs):
+        for episodes in batches:
+            learner.update(episodes=episodes, timesteps={"num_env_steps_sampled_lifetime": 0})
+    assert any(not torch.equal(a, b) for a, b in zip(head_parameters(ours, 0), initial))
+    assert all(torch.equal(a, b) for a, b in zip(head_parameters(ours, 0), head_parameters(rllibs, 0)))
+
+    # A nan gradient takes RLlib's path (nan set to 0), so it never reaches the weights.
+    module = ours.module[DEFAULT_MODULE_ID].unwrapped()
+    grads = {ours.get_param_ref(p): torch.zeros_like(p) for p in module.psi_net.parameters()}
+    next(iter(grads.values()))[0, 0, 0] = float("nan")
+    assert not ours._all_finite(grads)
+    ours.apply_gradients(grads)
+    assert all(torch.isfinite(p).all() for p in module.psi_net.parameters())

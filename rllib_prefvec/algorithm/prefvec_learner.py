@@ -1,8 +1,9 @@
 """The PrefVeC learner: SF TD loss on the active head, wPER priorities, target sync, task switches.
 
-Only the active head receives gradients. Frozen heads stay bit-identical because their gradients
-are exactly zero and the optimizer state is cleared at every switch, so Adam has no momentum that
-could keep moving them.
+Only the active head receives gradients, and the optimizer (``ActiveRowsAdam``) steps only its
+rows of the stacked weights, so frozen heads stay bit-identical. The optimizer state is cleared at
+every switch, as the published code builds a new optimizer per task: Adam's step count, and with
+it the bias correction, starts again for each head.
 
 A task switch and a new ε change module buffers without a gradient update; the learner then bumps
 its weights sequence number itself, because RLlib's env runners skip a weight sync whose sequence
@@ -33,6 +34,7 @@ from ray.rllib.utils.typing import ModuleID
 
 from rllib_prefvec.constants import PHI, PRIORITY_MEAN_KEY, PSI, PSI_TARGET_NEXT, SF_LOSS_KEY
 from rllib_prefvec.gpi import sf_priorities
+from rllib_prefvec.algorithm.active_rows_adam import ActiveRowsAdam
 from rllib_prefvec.algorithm.prefvec_loss import successor_features_td_loss
 
 
@@ -113,9 +115,10 @@ class PrefVeCTorchLearner(TorchLearner):
 
     @override(TorchLearner)
     def configure_optimizers_for_module(self, module_id: ModuleID, config=None) -> None:
-        """Adam, with AMSGrad if ``config.adam_amsgrad`` (the published code's optimizer)."""
+        """Adam, with AMSGrad if ``config.adam_amsgrad`` (the published code's optimizer), on the active task's rows."""
         params = self.get_parameters(self.module[module_id])
-        optimizer = torch.optim.Adam(params, amsgrad=bool(config.adam_amsgrad))
+        module = self.module[module_id].unwrapped()
+        optimizer = ActiveRowsAdam(params, active_rows=module.active_rows, amsgrad=bool(config.adam_amsgrad))
         self.register_optimizer(module_id=module_id, optimizer=optimizer, params=params, lr_or_lr_schedule=config.lr)
 
     @override(TorchLearner)
@@ -126,11 +129,26 @@ class PrefVeCTorchLearner(TorchLearner):
         ``after_gradient_based_update``), so "every N updates" holds for any number of minibatches
         per call.
         """
-        super().apply_gradients(gradients_dict)
+        if self._all_finite(gradients_dict) and self._grad_scalers is None and self._lr_scheduler_classes is None:
+            # RLlib's own path checks every gradient tensor for nan/inf twice, one `isfinite` pass
+            # each: with six heads' stacked weights that cost more than Adam. One total norm is
+            # finite exactly when every element is, so only a non-finite step takes RLlib's path.
+            for param_ref, grad in gradients_dict.items():
+                self._params[param_ref].grad = grad
+            for optimizer in self._named_optimizers.values():
+                optimizer.step()
+        else:
+            super().apply_gradients(gradients_dict)
         self._gradient_steps += 1
         if self._gradient_steps - self._gradient_steps_at_last_sync >= self.config.target_network_update_freq:
             self.sync_target_networks()
             self._gradient_steps_at_last_sync = self._gradient_steps
+
+    @staticmethod
+    def _all_finite(gradients_dict) -> bool:
+        """Whether every gradient is free of nan and inf (a norm overflow counts as not finite)."""
+        grads = [grad for grad in gradients_dict.values() if grad is not None]
+        return bool(torch.nn.utils.get_total_norm(grads).isfinite())
 
     def sync_target_networks(self) -> None:
         """Copy every online network into its target (tau = 1)."""

@@ -145,6 +145,11 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
         n = self.nets_per_task
         return [parameter[task * n:(task + 1) * n] for parameter in self.psi_net.parameters()]
 
+    def active_rows(self) -> slice:
+        """Rows of every stacked parameter that belong to the active task (the only ones that train)."""
+        task, n = int(self.active_task), self.nets_per_task
+        return slice(task * n, (task + 1) * n)
+
     def gpi_actions(self, obs: torch.Tensor, w: torch.Tensor | None = None) -> torch.Tensor:
         """GPI actions over heads 0..active under ``w`` (default ``w_T``; any w is GPE, Eq. 4)."""
         heads = slice(0, int(self.active_task) + 1)

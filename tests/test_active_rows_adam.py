@@ -1,0 +1,62 @@
+"""ActiveRowsAdam: torch's Adam on the active rows only, bit for bit."""
+
+import pytest
+import torch
+
+from rllib_prefvec.algorithm.active_rows_adam import ActiveRowsAdam
+
+SHAPES = [(6, 30, 8), (6, 8), (6, 8, 5), (6, 5)]
+
+
+def stacked_parameters(seed=0):
+    generator = torch.Generator().manual_seed(seed)
+    return [torch.nn.Parameter(torch.rand(shape, generator=generator)) for shape in SHAPES]
+
+
+def step_both(amsgrad, rows, steps=30):
+    full, sliced = stacked_parameters(), stacked_parameters()
+    reference = torch.optim.Adam(full, lr=1e-3, amsgrad=amsgrad)
+    ours = ActiveRowsAdam(sliced, active_rows=lambda: rows, lr=1e-3, amsgrad=amsgrad)
+    generator = torch.Generator().manual_seed(1)
+    for _ in range(steps):
+        for a, b in zip(full, sliced):
+            grad = torch.zeros_like(a)
+            grad[rows] = torch.randn(grad[rows].shape, generator=generator)
+            a.grad, b.grad = grad, grad.clone()
+        reference.step()
+        ours.step()
+    return full, sliced, reference, ours
+
+
+@pytest.mark.parametrize("amsgrad", [True, False])
+def test_equals_torchs_adam_bit_for_bit_when_only_the_active_rows_have_gradients(amsgrad):
+    full, sliced, reference, ours = step_both(amsgrad, rows=slice(2, 4))
+    initial = stacked_parameters()
+    for a, b, start in zip(full, sliced, initial):
+        assert torch.equal(a, b)
+        assert not torch.equal(a[2:4], start[2:4])  # the active rows moved
+        assert torch.equal(b[:2], start[:2]) and torch.equal(b[4:], start[4:])
+    for a, b in zip(full, sliced):  # the same state layout as torch.optim.Adam, full-size
+        assert reference.state[a].keys() == ours.state[b].keys()
+        for key in reference.state[a]:
+            assert torch.equal(reference.state[a][key], ours.state[b][key])
+
+
+def test_rows_outside_the_active_ones_never_move_even_with_a_gradient():
+    params = stacked_parameters()
+    before = [p.detach().clone() for p in params]
+    optimizer = ActiveRowsAdam(params, active_rows=lambda: slice(0, 2))
+    for p in params:
+        p.grad = torch.ones_like(p)
+    optimizer.step()
+    for p, b in zip(params, before):
+        assert torch.equal(p[2:], b[2:]) and not torch.equal(p[:2], b[:2])
+
+
+def test_refuses_settings_it_does_not_implement():
+    optimizer = ActiveRowsAdam(stacked_parameters(), active_rows=lambda: slice(0, 1))
+    optimizer.param_groups[0]["weight_decay"] = 0.1
+    for p in optimizer.param_groups[0]["params"]:
+        p.grad = torch.zeros_like(p)
+    with pytest.raises(ValueError, match="weight decay"):
+        optimizer.step()
