@@ -6,13 +6,14 @@ same replay ratio: the paper's 10 updates per 20-step episode, i.e. ``REPLAY_RAT
 gradient updates per sampled env step (``baselines.rllib_baselines.paper_updates_per_env_step``).
 Each is measured after learning has started.
 
-- the plain loop (the limit): the same ψ network and SF update as PrefVeC's defaults (one MLP per
-  task and feature, squared TD error summed over the batch, AMSGrad, gradients clamped to
-  [-1, 1]), on tensors already in memory; and ε-greedy GridWorld steps with a batch-1 forward;
-- PrefVeC (one task) with its columnar prioritized sampler, and with RLlib's episode path
-  (``PrioritizedEpisodeReplayBuffer`` + the learner connector);
+- the plain loop (the limit): PrefVeC's default SF update (one MLP per feature, squared TD error
+  summed over the batch, AMSGrad, gradients clamped to [-1, 1]) on one task's networks, as a loop
+  with separate networks per task pays it, on tensors already in memory; and ε-greedy GridWorld
+  steps with a batch-1 forward;
+- PrefVeC (6 heads, the first active, as in a real run) with its columnar prioritized sampler, and
+  with RLlib's episode path (``PrioritizedEpisodeReplayBuffer`` + the learner connector);
 - RLlib DQN with the baseline's settings (``baselines/rllib_baselines.py``);
-- GPI forward time for K = 1, 2, 4, 8 heads; the published dynamic rule on 50,000 states.
+- GPI forward time for K = 1, 2, 4, 8 heads, for both ψ networks; the published dynamic rule on 50,000 states.
 
 ``--end-to-end EPISODES`` also times a real ``prefvec train``-style GridWorld PrefVeC_D run (the
 paper's settings, evaluation included) and says what share of its wall time a plain loop would
@@ -43,22 +44,26 @@ REPLAY_RATIO = paper_updates_per_env_step(GRIDWORLD.max_episode_steps)
 W_TARGET = [-1000.0, 1.0]
 
 
-def make_module(num_tasks: int) -> SuccessorFeaturesTorchModule:
-    """PrefVeC's ψ module for GridWorld with the default network (one MLP per task and feature)."""
+def make_module(num_tasks: int, network: str = "per_feature") -> SuccessorFeaturesTorchModule:
+    """PrefVeC's ψ module for GridWorld; default network: one MLP per task and feature."""
     env = gym.make(GRIDWORLD.gym_id)
     module = SuccessorFeaturesTorchModule(
         observation_space=env.observation_space,
         action_space=env.action_space,
         model_config={"num_tasks": num_tasks, "target_preference": W_TARGET, "initial_preferences": [[0.0, 1.0]],
-                      "hiddens": [64, 32], "output_activation": "sigmoid", "network": "per_feature"},
+                      "hiddens": [64, 32], "output_activation": "sigmoid", "network": network},
     )
     module.make_target_networks()
     return module
 
 
 def plain_loop_updates_per_s(seconds: float) -> float:
-    """PrefVeC's default SF update in a plain PyTorch loop, data already in tensors."""
-    module = make_module(num_tasks=6)
+    """PrefVeC's default SF update in a plain PyTorch loop, data already in tensors.
+
+    One task's networks only, with torch's Adam over them: what a loop with separate networks per
+    task (the published code) pays per update, whatever the number of tasks.
+    """
+    module = make_module(num_tasks=1)
     optimizer = torch.optim.Adam(module.psi_net.parameters(), lr=1e-3, amsgrad=True)
     obs_dim = module.observation_space.shape[0]
     obs, next_obs = torch.rand(BATCH, obs_dim), torch.rand(BATCH, obs_dim)
@@ -115,7 +120,8 @@ def rllib_throughput(algo_name: str, seconds: float) -> dict[str, float]:
         config = (
             PrefVeCConfig()
             .environment(env_id)
-            .curriculum(mode="none", budget_episodes=10**9)
+            # The paper's 6 heads, as in a real run; with this budget no switch comes.
+            .curriculum(mode="dynamic", max_tasks=6, budget_episodes=10**9)
             .training(updates_per_env_step=REPLAY_RATIO)
         )
         if algo_name == "prefvec_episode_path":  # RLlib's own buffer: one episode per transition
@@ -161,9 +167,9 @@ def end_to_end(episodes: int, plain_update_s: float, plain_step_s: float) -> Non
           f"a plain loop needs {plain:.0f} s for those = {plain / wall:.0%} of the wall time")
 
 
-def gpi_forward_ms(num_tasks: int, batch: int = 32, repeats: int = 2000) -> float:
+def gpi_forward_ms(num_tasks: int, batch: int = 32, repeats: int = 2000, network: str = "per_feature") -> float:
     """Mean time of one GPI forward over all ``num_tasks`` heads, batch of ``batch`` observations."""
-    module = make_module(num_tasks)
+    module = make_module(num_tasks, network)
     module.active_task.fill_(num_tasks - 1)
     obs = torch.rand(batch, module.observation_space.shape[0])
     with torch.no_grad():
@@ -197,10 +203,12 @@ def main() -> None:
     plain_at_ratio = 1 / (1 / steps + REPLAY_RATIO / updates)  # env steps/s, each with its updates
     print(f"plain loop: {updates:.0f} updates/s, {steps:.0f} ε-greedy env steps/s; at the replay ratio "
           f"{plain_at_ratio:.0f} env steps/s")
-    for batch in (1, 32):  # 1: an env runner acting; 32: a batch of states
-        times = {k: gpi_forward_ms(k, batch=batch) for k in (1, 2, 4, 8)}
-        print(f"GPI forward, batch {batch}: " + ", ".join(f"K={k} {ms:.3f} ms" for k, ms in times.items())
-              + f" (K=8 / K=1 = {times[8] / times[1]:.2f}x)")
+    for network in ("per_feature", "shared"):  # K·d stacked MLPs, or K with A·d outputs
+        for batch in (1, 32):  # 1: an env runner acting; 32: a batch of states
+            times = {k: gpi_forward_ms(k, batch=batch, network=network) for k in (1, 2, 4, 8)}
+            print(f"GPI forward, {network} network, batch {batch}: "
+                  + ", ".join(f"K={k} {ms:.3f} ms" for k, ms in times.items())
+                  + f" (K=8 / K=1 = {times[8] / times[1]:.2f}x)")
     print(f"published dynamic rule on 50,000 states: {dynamic_rule_s():.3f} s")
     measured = {name: rllib_throughput(name, args.seconds) for name in ("prefvec", "prefvec_episode_path", "dqn")}
     for name, numbers in measured.items():
