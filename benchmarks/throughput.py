@@ -167,18 +167,26 @@ def end_to_end(episodes: int, plain_update_s: float, plain_step_s: float) -> Non
           f"a plain loop needs {plain:.0f} s for those = {plain / wall:.0%} of the wall time")
 
 
-def gpi_forward_ms(num_tasks: int, batch: int = 32, repeats: int = 2000, network: str = "per_feature") -> float:
-    """Mean time of one GPI forward over all ``num_tasks`` heads, batch of ``batch`` observations."""
+def gpi_forward_ms(num_tasks: int, batch: int = 32, repeats: int = 400, blocks: int = 5,
+                   network: str = "per_feature") -> float:
+    """Time of one GPI forward over all ``num_tasks`` heads, batch of ``batch`` observations.
+
+    The best of ``blocks`` means over ``repeats`` calls, as ``timeit`` does: a forward takes
+    ~0.1 ms, so one mean is easily moved by whatever else the machine is doing.
+    """
     module = make_module(num_tasks, network)
     module.active_task.fill_(num_tasks - 1)
     obs = torch.rand(batch, module.observation_space.shape[0])
+    means = []
     with torch.no_grad():
         for _ in range(50):
             module.gpi_actions(obs)
-        started = time.perf_counter()
-        for _ in range(repeats):
-            module.gpi_actions(obs)
-    return (time.perf_counter() - started) / repeats * 1e3
+        for _ in range(blocks):
+            started = time.perf_counter()
+            for _ in range(repeats):
+                module.gpi_actions(obs)
+            means.append((time.perf_counter() - started) / repeats * 1e3)
+    return min(means)
 
 
 def dynamic_rule_s(num_states: int = 50_000) -> float:

@@ -19,7 +19,8 @@ budget, 74-153 min each with other runs sharing the cores; docs/results-gridworl
 reaches evaluation success >= 0.98 with 0 collisions by 4,518-5,009 episodes and holds it in every
 later round to 20,000; a 1,000-episode evaluation of the final checkpoint solves 1.000 with 0.000
 collisions in every seed. Curricula w_collision 0 -> -573 / -250 / -1000 -> -1000, then w_T again
-(the paper: three tasks, the middle one at -397 ... -480).
+(the paper: three tasks, the middle one at -397 ... -480). With the code of 2026-12-16 seed 0 is
+the same run in 21 min (one other run on the second core).
 """
 
 import sys
