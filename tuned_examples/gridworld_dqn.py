@@ -13,8 +13,10 @@ Results to expect (measured 2026-12-15, 2-core machine, seed 0, the first 6,000 
 20,000-episode run, the same terminal time limit, replay, batch, update ratio and target cadence
 as PrefVeC, 41 min with other runs sharing the cores; docs/results-gridworld.md): evaluation
 success 0.00 and collisions 0.00 at every round, and 0.000 / 0.000 over 1,000 episodes at 6,000 --
-DQN stands still, as in the paper. Seeds 1 and 2, stopped at ~2,700 episodes: success 0.00 in every
-round, no collisions from ~1,000 episodes on.
+DQN stands still, as in the paper. The same seed to the full 20,000 episodes (2026-12-16, 116 min
+with other runs sharing the cores): 0 collisions in every round, success 0.07-0.20 in 11 of the 29
+rounds after 6,000 and 0.00 in the others; 0.092 / 0.000 over 1,000 final episodes. Seeds 1 and 2,
+stopped at ~3,100 episodes: success 0.00 in every round, no collisions from ~1,000 episodes on.
 """
 
 import sys
