@@ -382,7 +382,6 @@ def test_the_free_node_list_round_trips_after_evictions_put_nodes_back_in_front(
     assert np.array_equal(restored._sum_segment.value, small._sum_segment.value)
 
 
-
 def test_the_single_finiteness_check_steps_exactly_as_rllibs_per_tensor_check_and_keeps_its_nan_handling():
     buffer = random_chain_episodes()
     batches = [buffer.sample(num_items=16, n_step=1, include_infos=True) for _ in range(10)]

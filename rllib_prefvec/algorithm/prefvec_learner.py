@@ -129,7 +129,7 @@ class PrefVeCTorchLearner(TorchLearner):
         ``after_gradient_based_update``), so "every N updates" holds for any number of minibatches
         per call.
         """
-        if self._all_finite(gradients_dict) and self._grad_scalers is None and self._lr_scheduler_classes is None:
+        if self._grad_scalers is None and self._lr_scheduler_classes is None and self._all_finite(gradients_dict):
             # RLlib's own path checks every gradient tensor for nan/inf twice, one `isfinite` pass
             # each: with six heads' stacked weights that cost more than Adam. One total norm is
             # finite exactly when every element is, so only a non-finite step takes RLlib's path.
