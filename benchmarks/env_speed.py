@@ -1,8 +1,10 @@
 """Env speed: raw env steps/s of the three envs, and RLlib sampling steps/s with 1 vs 2 env runners.
 
-    .venv/bin/python benchmarks/env_speed.py [--raw-seconds 30] [--sample-steps 400]
+    .venv/bin/python benchmarks/env_speed.py [--raw-seconds 30] [--sample-steps 400] [--parts raw,fast,sampling]
 
-Raw: random actions in one process for ``--raw-seconds``, resets included. Sampling: RLlib env runners (the PrefVeC
+Raw: random actions in one process for ``--raw-seconds``, resets included. Fast: Intersection on
+stock highway-env against ``fast_simulation=True`` (the default), alternating blocks of
+``--raw-seconds / 4`` so a machine that changes speed affects both alike. Sampling: RLlib env runners (the PrefVeC
 config with its exploration, one env per runner, each runner 1/num_runners of the 2 CPUs) each
 collect ``--sample-steps`` steps in parallel; steps/s = all steps / wall time. Finally the wall
 time the paper's Intersection budget (90,000 episodes) would take at the measured rate, here and
@@ -27,9 +29,9 @@ SAMPLED_ENVS = ("intersection", "merge")
 PAPER_EPISODES = {"intersection": 90_000, "merge": 300_000}
 
 
-def raw_steps_per_s(gym_id: str, seconds: float, seed: int = 0) -> tuple[float, float]:
+def raw_steps_per_s(gym_id: str, seconds: float, seed: int = 0, **env_kwargs) -> tuple[float, float]:
     """(env steps/s, mean length of the finished episodes) under uniformly random actions."""
-    env = gym.make(gym_id)
+    env = gym.make(gym_id, **env_kwargs)
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
     steps, finished_steps, episodes, started = 0, 0, 0, time.perf_counter()
@@ -42,6 +44,16 @@ def raw_steps_per_s(gym_id: str, seconds: float, seed: int = 0) -> tuple[float, 
     elapsed = time.perf_counter() - started
     env.close()
     return steps / elapsed, finished_steps / episodes
+
+
+def stock_vs_fast_intersection(seconds: float, blocks: int = 4) -> tuple[float, float]:
+    """(stock, fast) Intersection raw steps/s over alternating blocks of ``seconds / blocks`` each."""
+    steps_per_s: dict[bool, list[float]] = {False: [], True: []}
+    for block in range(blocks):
+        for fast in (False, True):
+            rate, _ = raw_steps_per_s(ENVS["intersection"].gym_id, seconds / blocks, seed=block, fast_simulation=fast)
+            steps_per_s[fast].append(rate)
+    return float(np.mean(steps_per_s[False])), float(np.mean(steps_per_s[True]))
 
 
 def sampling_steps_per_s(env_name: str, num_env_runners: int, steps_per_runner: int) -> float:
@@ -68,15 +80,25 @@ def main() -> None:
     parser.add_argument("--raw-seconds", type=float, default=30.0, help="seconds of raw stepping per env")
     parser.add_argument("--sample-steps", type=int, default=400, help="steps per env runner")
     parser.add_argument("--nodes", type=int, nargs="+", default=[1, 4, 16])
+    parser.add_argument("--parts", default="raw,fast,sampling", help="comma-separated: raw, fast, sampling")
     args = parser.parse_args()
+    parts = set(args.parts.split(","))
 
-    print(f"machine: {platform.machine()}, {os.cpu_count()} CPUs, {time.strftime('%Y-%m-%d')}")
+    print(f"machine: {platform.machine()}, {os.cpu_count()} CPUs, {time.strftime('%Y-%m-%d %H:%M')}")
+    if "fast" in parts:
+        stock, fast = stock_vs_fast_intersection(args.raw_seconds)
+        print("\n| Intersection raw steps/s (1 core) | stock highway-env | fast_simulation | ratio |")
+        print(f"| --- | --- | --- | --- |\n| random actions | {stock:,.1f} | {fast:,.1f} | {fast / stock:.2f}x |", flush=True)
+    if not parts & {"raw", "sampling"}:
+        return
     episode_length = {}
     print("\n| env | raw env steps/s (1 core) | mean episode length (random actions) |\n| --- | --- | --- |")
     for name in RAW_ENVS:
         rate, length = raw_steps_per_s(ENVS[name].gym_id, args.raw_seconds)
         episode_length[name] = length
         print(f"| {name} | {rate:,.0f} | {length:.1f} |", flush=True)
+    if "sampling" not in parts:
+        return
 
     import ray
 

@@ -81,6 +81,8 @@ class IntersectionEnv(PreferenceMixin, gym.Env):
         preference: the preference vector ``w`` of the scalar reward; defaults to ``w_T``.
         render_mode: highway-env's render mode (``"rgb_array"`` or ``"human"``).
         time_limit: what the 13 s limit does: ``"terminal"`` (paper) or ``"truncate"``.
+        fast_simulation: run highway-env with the exact speed-ups of ``highway_speedups`` (the same
+            trajectories bit for bit, about twice the steps/s); False runs stock highway-env.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": POLICY_FREQUENCY_HZ}
@@ -95,10 +97,14 @@ class IntersectionEnv(PreferenceMixin, gym.Env):
         preference: Sequence[float] | None = None,
         render_mode: str | None = None,
         time_limit: str = "terminal",
+        fast_simulation: bool = True,
     ):
         self.time_limit = check_time_limit_mode(time_limit)
         # Imported here so the package imports without highway-env, and inside each Ray worker.
-        from highway_env.envs.intersection_env import IntersectionEnv as HighwayIntersectionEnv
+        if fast_simulation:
+            from rllib_prefvec.envs.highway_speedups import FastIntersectionEnv as HighwayIntersectionEnv
+        else:
+            from highway_env.envs.intersection_env import IntersectionEnv as HighwayIntersectionEnv
 
         self._init_preference(preference)
         self.config = merge_config(AUTHORS_CONFIG, config)

@@ -1,0 +1,275 @@
+"""Exact speed-ups of highway-env 1.12's intersection simulation: the same trajectories, faster.
+
+A profile of random Intersection steps (docs/performance.md, "Intersection speed") spends ~36 %
+in ``RoadNetwork.get_closest_lane_index`` (every vehicle, every sub-step, every lane, one Python
+call each), ~11 % predicting the same trajectories again for every vehicle pair in
+``RegulatedRoad.enforce_road_rules``, ~6 % in collision pre-checks through ``np.linalg.norm`` and
+~17 % building pandas frames in ``KinematicObservation.observe``. The classes below remove that
+work without changing one bit of what highway-env computes:
+
+- ``FastRoadNetwork`` computes every lane's distance in a few numpy operations. Vectorised
+  arithmetic may round differently from highway-env's scalar code in the last bits, so whenever
+  the two closest lanes are within ``TIE_TOLERANCE`` of each other, or a circular lane's angle
+  is within it of the ±π cut where its local coordinate jumps, the stock method decides. Outside
+  those cases the vectorised argmin provably equals the stock one.
+- ``FastRegulatedRoad`` predicts each vehicle's trajectory once per ``enforce_road_rules`` (the
+  prediction depends only on the vehicle's state, which enforcing the rules does not change) and
+  screens all time steps of a pair at once before running highway-env's own exact checks. Its
+  ``Road.step`` skips, with a margin, only the vehicle pairs highway-env's own pre-check skips.
+- ``FastKinematicObservation`` builds the same float64 table with numpy instead of pandas, applies
+  highway-env's own ``lmap`` and clip to the same columns, and shuffles with the same generator.
+
+Everything else is highway-env as it is. ``tests/test_highway_speedups.py`` replays seeded
+episodes through the stock and the fast env and asserts bit-equal observations, rewards, φ,
+terminations and vehicle states. The patch points belong upstream; they stay in this module.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from highway_env import utils
+from highway_env.envs.common.observation import KinematicObservation
+from highway_env.envs.intersection_env import IntersectionEnv as HighwayIntersectionEnv
+from highway_env.road.lane import CircularLane, StraightLane
+from highway_env.road.regulation import RegulatedRoad
+from highway_env.road.road import LaneIndex, Road, RoadNetwork
+
+# Far above the ~1e-12 by which vectorised and scalar rounding can differ, far below any real gap.
+TIE_TOLERANCE = 1e-6
+
+
+def _wrap_to_pi(x: np.ndarray) -> np.ndarray:
+    return ((x + np.pi) % (2 * np.pi)) - np.pi
+
+
+class _LaneTable:
+    """Every lane of a network as arrays, in the order ``get_closest_lane_index`` scans them."""
+
+    def __init__(self, graph: dict) -> None:
+        self.indexes: list[LaneIndex] = []
+        lanes = []
+        for _from, to_dict in graph.items():
+            for _to, road_lanes in to_dict.items():
+                for _id, lane in enumerate(road_lanes):
+                    self.indexes.append((_from, _to, _id))
+                    lanes.append(lane)
+        # Exact classes only: a subclass (SineLane is a StraightLane) has its own geometry.
+        straight = [lane for lane in lanes if type(lane) is StraightLane]
+        circular = [lane for lane in lanes if type(lane) is CircularLane]
+        self.other = [lane for lane in lanes if type(lane) not in (StraightLane, CircularLane)]
+        # Lane order of the distance vector: straight lanes, then circular ones, then the others.
+        self.order = np.argsort(
+            [0 if type(lane) is StraightLane else 1 if type(lane) is CircularLane else 2 for lane in lanes],
+            kind="stable",
+        )
+        self.num_straight, self.num_circular = len(straight), len(circular)
+        # Straight lane: (longitudinal, lateral) = position @ [direction, lateral direction] - start's.
+        axes = np.array([[lane.direction, lane.direction_lateral] for lane in straight], dtype=np.float64)
+        axes = axes.reshape(-1, 2, 2)
+        self.s_axes = np.concatenate([axes[:, 0].T, axes[:, 1].T], axis=1)  # (2, 2S)
+        starts = np.array([lane.start for lane in straight], dtype=np.float64).reshape(-1, 2)
+        self.s_offsets = np.concatenate([np.sum(starts * axes[:, 0], 1), np.sum(starts * axes[:, 1], 1)])
+        self.s_length = np.array([lane.length for lane in straight], dtype=np.float64)
+        self.s_heading = np.array([lane.heading for lane in straight], dtype=np.float64)
+        self.c_center = np.array([lane.center for lane in circular], dtype=np.float64).reshape(-1, 2)
+        self.c_radius = np.array([lane.radius for lane in circular], dtype=np.float64)
+        self.c_start_phase = np.array([lane.start_phase for lane in circular], dtype=np.float64)
+        self.c_direction = np.array([lane.direction for lane in circular], dtype=np.float64)
+        self.c_length = np.array([lane.length for lane in circular], dtype=np.float64)
+        self.c_heading_offset = self.c_start_phase + np.pi / 2 * self.c_direction
+
+    def distances(self, position: np.ndarray, heading: float | None) -> np.ndarray | None:
+        """highway-env's ``distance_with_heading`` of every lane (in ``order``), or None near a cut.
+
+        The same formulas as ``StraightLane``/``CircularLane.local_coordinates`` and
+        ``AbstractLane.distance_with_heading``, rearranged for arrays: equal up to rounding.
+        """
+        s = self.num_straight
+        coordinates = position @ self.s_axes - self.s_offsets
+        longitudinal_s, lateral_s = coordinates[:s], coordinates[s:]
+
+        delta = position - self.c_center
+        # arctan2 - start_phase, shifted into [0, 2*pi) as CircularLane's wrap_to_pi does (+ pi).
+        shifted = (np.arctan2(delta[:, 1], delta[:, 0]) - self.c_start_phase + np.pi) % (2 * np.pi)
+        # Next to the cut the lane's longitudinal coordinate jumps by a full turn.
+        if (np.abs(shifted - np.pi) > np.pi - TIE_TOLERANCE).any():
+            return None
+        longitudinal_c = self.c_direction * (shifted - np.pi) * self.c_radius
+        lateral_c = self.c_direction * (self.c_radius - np.hypot(delta[:, 0], delta[:, 1]))
+
+        longitudinal = np.concatenate([longitudinal_s, longitudinal_c])
+        length = np.concatenate([self.s_length, self.c_length])
+        distance = np.abs(np.concatenate([lateral_s, lateral_c]))
+        distance += np.maximum(longitudinal - length, 0) + np.maximum(-longitudinal, 0)
+        if heading is not None:
+            lane_heading = np.concatenate(
+                [self.s_heading, self.c_direction * longitudinal_c / self.c_radius + self.c_heading_offset]
+            )
+            distance += np.abs(_wrap_to_pi(heading - lane_heading))
+        if self.other:
+            others = [lane.distance_with_heading(position, heading) for lane in self.other]
+            distance = np.concatenate([distance, others])
+        return distance
+
+
+class FastRoadNetwork(RoadNetwork):
+    """``RoadNetwork`` whose ``get_closest_lane_index`` scans all lanes in one vectorised pass."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._lane_table: _LaneTable | None = None
+
+    def add_lane(self, _from: str, _to: str, lane: Any) -> None:
+        super().add_lane(_from, _to, lane)
+        self._lane_table = None
+
+    def get_closest_lane_index(self, position: np.ndarray, heading: float | None = None) -> LaneIndex:
+        if self._lane_table is None:
+            self._lane_table = _LaneTable(self.graph)
+        table = self._lane_table
+        distances = table.distances(np.asarray(position, dtype=np.float64), heading)
+        if distances is None or len(distances) < 2 or not np.isfinite(distances).all():
+            return super().get_closest_lane_index(position, heading)
+        closest = int(distances.argmin())
+        best = distances[closest]
+        distances[closest] = np.inf
+        if distances.min() - best <= TIE_TOLERANCE * max(1.0, abs(best)):
+            return super().get_closest_lane_index(position, heading)
+        return table.indexes[table.order[closest]]
+
+
+class _PreScreenedCollisionsRoad(Road):
+    """``Road.step`` that skips the vehicle pairs highway-env's own spherical pre-check would skip.
+
+    ``RoadObject.handle_collisions`` does nothing for a pair farther apart than
+    ``(diagonal_1 + diagonal_2) / 2 + speed_1 * dt``. ``math.hypot`` on floats tells those pairs
+    apart at a fraction of the cost of ``np.linalg.norm``; every other pair goes through
+    highway-env's check, in highway-env's order.
+    """
+
+    def step(self, dt: float) -> None:
+        for vehicle in self.vehicles:
+            vehicle.step(dt)
+        vehicles = self.vehicles
+        states = [(float(v.position[0]), float(v.position[1]), v.diagonal / 2, v.speed * dt) for v in vehicles]
+        for i, vehicle in enumerate(vehicles):
+            x, y, half_diagonal, travel = states[i]
+            for j in range(i + 1, len(vehicles)):
+                other_x, other_y, other_half_diagonal, _ = states[j]
+                reach = half_diagonal + other_half_diagonal + travel
+                # "not farther" rather than "nearer", so a NaN position still reaches highway-env's check.
+                if not math.hypot(other_x - x, other_y - y) > reach + TIE_TOLERANCE * (1.0 + abs(reach)):
+                    vehicle.handle_collisions(vehicles[j], dt)
+            for other in self.objects:
+                vehicle.handle_collisions(other, dt)
+
+
+class FastRegulatedRoad(RegulatedRoad, _PreScreenedCollisionsRoad):
+    """``RegulatedRoad`` that predicts each vehicle's trajectory once per ``enforce_road_rules``.
+
+    Its ``step`` is ``RegulatedRoad.step``, whose ``super().step`` is the pre-screened ``Road.step``.
+    """
+
+    _trajectories: dict[int, tuple[np.ndarray, tuple[Any, ...], tuple[Any, ...]]] | None = None
+
+    def enforce_road_rules(self) -> None:
+        self._trajectories = {}
+        try:
+            super().enforce_road_rules()
+        finally:
+            self._trajectories = None
+
+    def _trajectory(self, vehicle: Any, times: np.ndarray) -> tuple[np.ndarray, tuple[Any, ...], tuple[Any, ...]]:
+        key = id(vehicle)
+        if key not in self._trajectories:
+            positions, headings = vehicle.predict_trajectory_constant_speed(times)
+            self._trajectories[key] = (np.array(positions, dtype=np.float64).reshape(-1, 2), positions, headings)
+        return self._trajectories[key]
+
+    def is_conflict_possible(self, v1: Any, v2: Any, horizon: int = 3, step: float = 0.25) -> bool:
+        if self._trajectories is None:  # called from outside enforce_road_rules: nothing cached
+            return RegulatedRoad.is_conflict_possible(v1, v2, horizon, step)
+        times = np.arange(step, horizon, step)
+        stacked_1, positions_1, headings_1 = self._trajectory(v1, times)
+        stacked_2, positions_2, headings_2 = self._trajectory(v2, times)
+        steps = min(len(positions_1), len(positions_2))
+        gaps = np.sqrt(np.sum((stacked_2[:steps] - stacked_1[:steps]) ** 2, axis=1))
+        # The screen keeps a margin; highway-env's own pre-check and rectangle test then decide.
+        for t in np.flatnonzero(~(gaps > v1.LENGTH + TIE_TOLERANCE)):  # a NaN gap is checked too
+            if np.linalg.norm(positions_2[t] - positions_1[t]) > v1.LENGTH:
+                continue
+            if utils.rotated_rectangles_intersect(
+                (positions_1[t], 1.5 * v1.LENGTH, 0.9 * v1.WIDTH, headings_1[t]),
+                (positions_2[t], 1.5 * v2.LENGTH, 0.9 * v2.WIDTH, headings_2[t]),
+            ):
+                return True
+        return False
+
+
+class FastKinematicObservation(KinematicObservation):
+    """``KinematicObservation`` built with numpy instead of pandas: the same values, bit for bit."""
+
+    def observe(self) -> np.ndarray:
+        if not self.env.road:
+            return np.zeros(self.space().shape)
+        records = [self.observer_vehicle.to_dict()]
+        close_vehicles = self.env.road.close_objects_to(
+            self.observer_vehicle,
+            self.env.PERCEPTION_DISTANCE,
+            count=self.vehicles_count - 1,
+            see_behind=self.see_behind,
+            sort=self.order == "sorted",
+            vehicles_only=not self.include_obstacles,
+        )
+        if close_vehicles:
+            origin = self.observer_vehicle if not self.absolute else None
+            records += [
+                v.to_dict(origin, observe_intentions=self.observe_intentions)
+                for v in close_vehicles[-self.vehicles_count + 1 :]
+            ]
+        # pandas fills a feature missing from a record with NaN; so does this table.
+        table = np.array([[record.get(f, np.nan) for f in self.features] for record in records], dtype=np.float64)
+        if self.normalize:
+            self._normalize_columns(table)
+        obs = np.zeros((max(self.vehicles_count, len(records)), len(self.features)))
+        obs[: len(records)] = table
+        if self.order == "shuffled":
+            self.env.np_random.shuffle(obs[1:])
+        return obs.astype(self.space().dtype)
+
+    def _normalize_columns(self, table: np.ndarray) -> None:
+        """``normalize_obs`` on the array's columns (it fills ``features_range`` the same way first)."""
+        if not self.features_range:
+            super().normalize_obs({})  # fills the default ranges from the road, as highway-env does
+        for feature, f_range in self.features_range.items():
+            if feature in self.features:
+                column = self.features.index(feature)
+                table[:, column] = utils.lmap(table[:, column], [f_range[0], f_range[1]], [-1, 1])
+                if self.clip:
+                    table[:, column] = np.clip(table[:, column], -1, 1)
+
+
+class FastIntersectionEnv(HighwayIntersectionEnv):
+    """highway-env's ``intersection-v0`` on the three exact speed-ups above."""
+
+    def define_spaces(self) -> None:
+        super().define_spaces()
+        if type(self.observation_type) is KinematicObservation:
+            self.observation_type = FastKinematicObservation(self, **self.config["observation"])
+
+    def _make_road(self) -> None:
+        super()._make_road()
+        stock = self.road
+        network = FastRoadNetwork()
+        network.graph = stock.network.graph
+        self.road = FastRegulatedRoad(
+            network=network,
+            vehicles=stock.vehicles,
+            obstacles=stock.objects,
+            np_random=stock.np_random,
+            record_history=stock.record_history,
+            neighbour_vehicles_connected_lanes=stock.neighbour_vehicles_connected_lanes,
+        )

@@ -1,0 +1,176 @@
+"""The exact highway-env speed-ups against stock highway-env: the same simulation, bit for bit."""
+
+import numpy as np
+import pytest
+from highway_env.envs.common.observation import KinematicObservation
+from highway_env.road.lane import CircularLane, SineLane, StraightLane
+from highway_env.road.regulation import RegulatedRoad
+from highway_env.road.road import RoadNetwork
+
+from rllib_prefvec.envs.highway_speedups import (
+    FastIntersectionEnv,
+    FastKinematicObservation,
+    FastRegulatedRoad,
+    FastRoadNetwork,
+)
+from rllib_prefvec.envs.intersection import IntersectionEnv
+
+
+@pytest.fixture(scope="module")
+def scene():
+    """A fast Intersection after a few steps: its road, its network and its vehicles."""
+    env = IntersectionEnv()
+    env.reset(seed=3)
+    for action in (2, 2, 1):
+        env.step(action)
+    yield env.highway_env
+    env.close()
+
+
+def fast_copy(network: RoadNetwork) -> FastRoadNetwork:
+    fast = FastRoadNetwork()
+    for _from, to_dict in network.graph.items():
+        for _to, lanes in to_dict.items():
+            for lane in lanes:
+                fast.add_lane(_from, _to, lane)
+    return fast
+
+
+def test_the_fast_env_runs_on_the_fast_parts_and_the_stock_env_does_not():
+    fast, stock = IntersectionEnv(), IntersectionEnv(fast_simulation=False)
+    fast.reset(seed=0), stock.reset(seed=0)
+    assert type(fast.highway_env) is FastIntersectionEnv
+    assert type(fast.highway_env.road) is FastRegulatedRoad and type(fast.highway_env.road.network) is FastRoadNetwork
+    assert type(fast.highway_env.observation_type) is FastKinematicObservation
+    assert type(stock.highway_env.road) is RegulatedRoad and type(stock.highway_env.road.network) is RoadNetwork
+    assert type(stock.highway_env.observation_type) is KinematicObservation
+
+
+def test_closest_lane_matches_stock_everywhere_on_the_intersection(scene):
+    network = scene.road.network
+    rng = np.random.default_rng(0)
+    positions = rng.uniform(-120, 120, size=(3000, 2))
+    headings = rng.uniform(-4 * np.pi, 4 * np.pi, size=3000)  # vehicles' headings are not wrapped
+    for position, heading in zip(positions, headings):
+        for h in (float(heading), None):
+            assert network.get_closest_lane_index(position, h) == RoadNetwork.get_closest_lane_index(network, position, h)
+
+
+def test_closest_lane_at_the_exact_ties_where_lanes_meet_matches_stock(scene):
+    network = scene.road.network
+    lanes = [(index, network.get_lane(index)) for index in network._lane_table.indexes]
+    # Where one lane ends the next begins: both are at distance 0, stock picks the first.
+    for _, lane in lanes:
+        for position in (lane.position(0.0, 0.0), lane.position(lane.length, 0.0)):
+            heading = lane.heading_at(0.0)
+            assert network.get_closest_lane_index(position, heading) == RoadNetwork.get_closest_lane_index(
+                network, position, heading)
+
+
+def test_closest_lane_across_a_circular_lanes_cut_matches_stock():
+    # Opposite its start phase a 3/4-circle's longitudinal coordinate jumps from on the arc to a half
+    # turn before it, so the closest lane flips between the arc and a straight lane just outside.
+    for start_phase in np.linspace(0.1, 3.0, 8):
+        opposite = start_phase + np.pi
+        radial, tangent = np.array([np.cos(opposite), np.sin(opposite)]), np.array([-np.sin(opposite), np.cos(opposite)])
+        stock = RoadNetwork()
+        stock.add_lane("a", "b", CircularLane([0.0, 0.0], 10.0, start_phase, start_phase + 1.5 * np.pi))
+        stock.add_lane("c", "d", StraightLane(11 * radial - 5 * tangent, 11 * radial + 5 * tangent))
+        fast = fast_copy(stock)
+        closest = set()
+        for angle in opposite + np.arange(-100, 101) * 4e-16 * opposite:
+            position = 10.0 * np.array([np.cos(angle), np.sin(angle)])
+            expected = RoadNetwork.get_closest_lane_index(stock, position, None)
+            assert fast.get_closest_lane_index(position, None) == expected
+            closest.add(expected)
+        assert closest == {("a", "b", 0), ("c", "d", 0)}
+
+
+def test_two_identical_lanes_give_the_first_as_stock_does():
+    stock = RoadNetwork()
+    for end in ("b", "c"):
+        stock.add_lane("a", end, StraightLane([0, 0], [50, 0]))
+    fast = fast_copy(stock)
+    assert fast.get_closest_lane_index(np.array([10.0, 1.0]), 0.0) == ("a", "b", 0)
+    assert RoadNetwork.get_closest_lane_index(stock, np.array([10.0, 1.0]), 0.0) == ("a", "b", 0)
+
+
+def test_other_lane_types_use_their_own_geometry():
+    stock = RoadNetwork()
+    stock.add_lane("a", "b", StraightLane([0, 0], [100, 0]))
+    stock.add_lane("b", "c", SineLane([0, 6], [100, 6], amplitude=5, pulsation=0.1, phase=0))
+    stock.add_lane("c", "d", CircularLane([50, 40], 20, 0, np.pi))
+    fast = fast_copy(stock)
+    rng = np.random.default_rng(1)
+    for position in rng.uniform(-20, 120, size=(500, 2)):
+        assert fast.get_closest_lane_index(position, 0.2) == RoadNetwork.get_closest_lane_index(stock, position, 0.2)
+    fast.add_lane("d", "e", StraightLane([0, 300], [100, 300]))  # a new lane invalidates the table
+    assert fast.get_closest_lane_index(np.array([50.0, 299.0]), 0.0) == ("d", "e", 0)
+
+
+def test_a_pairs_conflict_matches_stock_with_trajectories_predicted_once(scene):
+    road = scene.road
+    vehicles = road.vehicles
+    assert len(vehicles) >= 4
+    predictions = []
+    for vehicle in vehicles:
+        original = vehicle.predict_trajectory_constant_speed
+        vehicle.predict_trajectory_constant_speed = lambda times, original=original: (
+            predictions.append(1), original(times))[1]
+    try:
+        road._trajectories = {}
+        fast = [road.is_conflict_possible(a, b) for i, a in enumerate(vehicles) for b in vehicles[i + 1:]]
+        assert len(predictions) == len(vehicles)
+        road._trajectories = None
+        # highway-env returns None for "no conflict"; enforce_road_rules only tests the truth value.
+        stock = [bool(RegulatedRoad.is_conflict_possible(a, b)) for i, a in enumerate(vehicles) for b in vehicles[i + 1:]]
+    finally:
+        for vehicle in vehicles:
+            del vehicle.predict_trajectory_constant_speed
+    assert fast == stock
+
+
+def test_kinematic_observation_matches_pandas_for_each_setting(scene):
+    settings = [
+        {},  # highway-env's defaults: sorted, relative, default feature ranges from the road
+        {"absolute": True, "order": "sorted", "see_behind": True, "vehicles_count": 15},
+        {"normalize": False, "vehicles_count": 3, "features": ["presence", "x", "vy", "cos_d", "long_off"]},
+        {"clip": False, "features_range": {"x": [-10, 10], "y": [-5, 5]}, "vehicles_count": 20},
+    ]
+    for setting in settings:
+        fast, stock = FastKinematicObservation(scene, **setting), KinematicObservation(scene, **setting)
+        np.testing.assert_array_equal(fast.observe(), stock.observe())
+        assert fast.features_range == stock.features_range
+    # Shuffled: the same rows in the same order from the same generator state.
+    state = scene.np_random.bit_generator.state
+    stock = KinematicObservation(scene, order="shuffled", vehicles_count=15).observe()
+    scene.np_random.bit_generator.state = state
+    fast = FastKinematicObservation(scene, order="shuffled", vehicles_count=15).observe()
+    assert fast.dtype == stock.dtype == np.float32 and fast.tobytes() == stock.tobytes()
+
+
+def replay(env: IntersectionEnv, episodes: int) -> list:
+    """Observations, rewards, φ, ends and every vehicle's state of seeded episodes of fixed actions."""
+    trace = []
+    for episode in range(episodes):
+        actions = np.random.default_rng(episode).integers(env.action_space.n, size=20)
+        observation, _ = env.reset(seed=episode)
+        trace.append(observation.tobytes())
+        for action in actions:
+            observation, reward, terminated, truncated, info = env.step(int(action))
+            vehicles = [(v.position.tobytes(), float(v.heading), float(v.speed), v.lane_index, v.crashed)
+                        for v in env.highway_env.road.vehicles]
+            trace.append((observation.tobytes(), reward, info["phi"].tobytes(), terminated, truncated, vehicles))
+            if terminated or truncated:
+                break
+    return trace
+
+
+@pytest.mark.integration
+def test_fifty_seeded_episodes_are_bit_identical_on_stock_and_fast_highway_env():
+    stock, fast = IntersectionEnv(fast_simulation=False), IntersectionEnv()
+    stock_trace, fast_trace = replay(stock, 50), replay(fast, 50)
+    assert len(stock_trace) > 50 * 5  # whole episodes, not just resets
+    assert any(entry[3] for entry in stock_trace[1:] if isinstance(entry, tuple))  # some end on a crash or arrival
+    for step, (expected, actual) in enumerate(zip(stock_trace, fast_trace, strict=True)):
+        assert actual == expected, f"trace entry {step} differs"
