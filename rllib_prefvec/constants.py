@@ -19,3 +19,6 @@ CURRICULUM_W = "w"
 CURRICULUM_CHANGED_FRACTION = "changed_fraction"
 
 CURRICULUM_MODES = ("dynamic", "static", "none")
+
+# Result key of the sampled training batches' composition: replay/<feature>_fraction.
+REPLAY = "replay"

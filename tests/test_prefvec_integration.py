@@ -12,6 +12,7 @@ from ray.rllib.algorithms.algorithm import Algorithm
 from ray.rllib.core import DEFAULT_MODULE_ID
 
 from rllib_prefvec import PrefVeC, PrefVeCConfig
+from rllib_prefvec.constants import PHI
 from rllib_prefvec.harness.cli import EXIT_OK, main
 from tests.chain_env import CHAIN_ID, LEFT, ONE_STEP_ID, RIGHT, TRADE_OFF_ID, chain_successor_features
 
@@ -327,6 +328,33 @@ def test_a_learning_step_writes_the_learners_priorities_back_to_the_sampled_tran
     last = dict(zip(indices, priorities))  # a transition drawn twice keeps its last priority
     for index, priority in last.items():
         assert buffer._sum_segment[index] == pytest.approx(priority ** alpha)
+
+
+def test_each_iteration_logs_the_share_of_replayed_transitions_per_reward_feature(two_cpu_ray):
+    algo = static_gridworld_config().build_algo()
+    buffer = algo.local_replay_buffer
+    sampled = []
+    sample = buffer.sample_transitions
+
+    def spy(*args, **kwargs):
+        columns = sample(*args, **kwargs)
+        sampled.append(np.asarray(columns[PHI]).copy())
+        return columns
+
+    buffer.sample_transitions = spy
+    try:
+        for _ in range(50):
+            sampled.clear()
+            result = algo.train()
+            if sampled:
+                break
+            assert math.isnan(result["replay"]["collision_fraction"])  # nothing trained on yet
+    finally:
+        algo.stop()
+    phi = np.concatenate(sampled)  # every transition this iteration's updates trained on
+    assert len(phi) >= 64 and 0 < np.mean(phi[:, 0] != 0) < 1  # a mix: random GridWorld play crashes often
+    assert result["replay"]["collision_fraction"] == pytest.approx(np.mean(phi[:, 0] != 0))
+    assert result["replay"]["goal_fraction"] == pytest.approx(np.mean(phi[:, 1] != 0))
 
 
 def test_a_dynamic_switch_takes_the_published_rules_step_on_the_finished_heads_successor_features(two_cpu_ray):

@@ -60,6 +60,8 @@ from rllib_prefvec.constants import (
     CURRICULUM_MODES,
     CURRICULUM_TASK,
     CURRICULUM_W,
+    PHI,
+    REPLAY,
 )
 from rllib_prefvec.envs.tune_registration import register_tune_envs
 from rllib_prefvec.gpi import PRIORITY_MODES
@@ -475,6 +477,9 @@ class PrefVeC(DQN):
         )
         # The replay-ratio bookkeeping of training_step.
         self._counters = {"episodes_seen": 0, "env_steps_seen": 0, "update_credit": 0.0, "catch_up_allowance": 0.0}
+        # Per iteration: how many sampled training transitions had each reward feature non-zero.
+        self._sampled_phi_nonzero = np.zeros(len(self.config.env_contract()["feature_names"]))
+        self._sampled_transitions = 0
 
     # One training step: sample, learn, maybe switch task.
     @override(DQN)
@@ -535,6 +540,7 @@ class PrefVeC(DQN):
         with self.metrics.log_time((TIMERS, SYNCH_WORKER_WEIGHTS_TIMER)):
             self.env_runner_group.sync_weights(from_worker_or_learner_group=self.learner_group, inference_only=True)
         self._log_curriculum()
+        self._log_sampled_features()
 
     def _learn(self, num_updates: int, env_steps: int) -> None:
         """``num_updates`` minibatch updates in one learner call, then the replay priorities."""
@@ -546,10 +552,15 @@ class PrefVeC(DQN):
                 per = config.train_batch_size if config.is_weight_normalization == "batch_max" else None
                 columns = self.local_replay_buffer.sample_transitions(num_items=num_items, beta=beta, normalize_per=per)
                 data = {"batch": MultiAgentBatch({DEFAULT_MODULE_ID: SampleBatch(columns)}, env_steps=num_items)}
+                phi = columns[PHI]
             else:  # any other episode buffer: RLlib's episode path and learner connector
                 data = {"episodes": self.local_replay_buffer.sample(
                     num_items=num_items, n_step=1, gamma=config.gamma, beta=beta, include_infos=True
                 )}
+                phi = np.array([info["phi"] for episode in data["episodes"]
+                                for info in episode.get_infos(slice(1, len(episode) + 1))])
+        self._sampled_phi_nonzero += np.count_nonzero(phi, axis=0)
+        self._sampled_transitions += len(phi)
         with self.metrics.log_time((TIMERS, LEARNER_UPDATE_TIMER)):
             learner_results = self.learner_group.update(
                 **data,
@@ -643,6 +654,22 @@ class PrefVeC(DQN):
         self.metrics.log_value(
             (CURRICULUM, CURRICULUM_CHANGED_FRACTION), self.schedule.changed_fraction, reduce="item"
         )
+
+    def _log_sampled_features(self) -> None:
+        """``replay/<feature>_fraction``: the share of this iteration's training transitions with that
+        reward feature non-zero (paper Fig. 3: how often wPER replays collisions); NaN in an
+        iteration that trained on nothing."""
+        names = self.config.env_contract()["feature_names"]
+        for name, count in zip(names, self._sampled_phi_nonzero):
+            # Counted since the iteration began, so the last training step's value covers all of it.
+            fraction = count / self._sampled_transitions if self._sampled_transitions else float("nan")
+            self.metrics.log_value((REPLAY, f"{name}_fraction"), fraction, reduce="item")
+
+    @override(DQN)
+    def step(self) -> Dict[str, Any]:
+        self._sampled_phi_nonzero[:] = 0
+        self._sampled_transitions = 0
+        return super().step()
 
     def curriculum_state(self) -> Dict[str, Any]:
         """The curriculum (task, preferences, switch points) and the replay-ratio counters."""
