@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 import torch
 from ray.rllib.core.columns import Columns
+from ray.rllib.core.rl_module.torch.torch_rl_module import TorchRLModule
 
-from rllib_prefvec.constants import PSI, PSI_TARGET_NEXT
+from rllib_prefvec.constants import PSI, PSI_TARGET_NEXT, QF_PREDS
 from rllib_prefvec.gpi import gpi_actions
 from rllib_prefvec.algorithm.successor_features_module import SuccessorFeaturesTorchModule
 
@@ -138,6 +139,28 @@ def test_exploration_is_epsilon_greedy_on_the_active_head_under_its_preference()
     actions = module.forward_exploration({Columns.OBS: obs}, t=0)[Columns.ACTIONS]
     counts = torch.bincount(actions, minlength=A).float() / len(actions)
     assert torch.all((counts - 1 / A).abs() < 0.05)  # uniform random
+
+
+def test_acting_skips_rllibs_mode_switch_and_autograd_but_draws_the_same_actions():
+    module = make_module()
+    module.train()
+    obs = torch.rand(64, OBS)
+    for forward, stock in (("forward_exploration", TorchRLModule.forward_exploration),
+                           ("forward_inference", TorchRLModule.forward_inference)):
+        torch.manual_seed(1)
+        expected = stock(module, {Columns.OBS: obs}, t=0)[Columns.ACTIONS]
+        switches, graphs = [], []
+        module.eval, module.train = (lambda *a: switches.append("eval")), (lambda *a: switches.append("train"))
+        psi_from = module._psi_from
+        module._psi_from = lambda *args: graphs.append(psi_from(*args).requires_grad) or psi_from(*args)
+        try:
+            torch.manual_seed(1)
+            actions = getattr(module, forward)({Columns.OBS: obs}, t=0)[Columns.ACTIONS]
+        finally:
+            del module.eval, module.train, module._psi_from
+        assert switches == [] and module.training
+        assert graphs == [False] and torch.equal(actions, expected)
+    assert module.compute_q_values({Columns.OBS: obs})[QF_PREDS].requires_grad  # training forwards keep autograd
 
 
 def reference_target_psi(module, obs, head):

@@ -9,6 +9,10 @@ episode chunks RLlib carries between ``sample()`` calls, and the torch RNG state
 
 An env that cannot be pickled (Merge: libsumo holds a running SUMO) is left out with a warning;
 such a run resumes with fresh episodes.
+
+It also runs RLlib's env-to-module and module-to-env pipelines without their per-step telemetry
+(a timer per connector piece, and episode-length sums): on Merge that bookkeeping was ~16 % of a
+sampled step (docs/performance.md). The runner's own timers (env step, module forward, sample) stay.
 """
 
 from __future__ import annotations
@@ -23,6 +27,8 @@ from typing import Any, Collection, Optional, Union
 
 import torch
 from gymnasium.envs.registration import EnvSpec
+from ray.rllib.connectors.env_to_module import EnvToModulePipeline
+from ray.rllib.connectors.module_to_env import ModuleToEnvPipeline
 from ray.rllib.env.single_agent_env_runner import SingleAgentEnvRunner
 from ray.rllib.utils.annotations import override
 from ray.rllib.utils.typing import StateDict
@@ -70,8 +76,39 @@ def _dumps(obj: Any) -> bytes:
     return buffer.getvalue()
 
 
+class _UntimedEnvToModulePipeline(EnvToModulePipeline):
+    """RLlib's env-to-module pipeline, run without per-step metrics."""
+
+    @override(EnvToModulePipeline)
+    def __call__(self, **kwargs):
+        kwargs["metrics"] = None
+        return super().__call__(**kwargs)
+
+
+class _UntimedModuleToEnvPipeline(ModuleToEnvPipeline):
+    """RLlib's module-to-env pipeline, run without per-step metrics."""
+
+    @override(ModuleToEnvPipeline)
+    def __call__(self, **kwargs):
+        kwargs["metrics"] = None
+        return super().__call__(**kwargs)
+
+
+def _untimed(pipeline, stock_class, untimed_class):
+    """The same connector pieces in ``untimed_class``; a pipeline of any other class as it is."""
+    if type(pipeline) is not stock_class:
+        return pipeline
+    return untimed_class(pipeline.input_observation_space, pipeline.input_action_space,
+                         connectors=pipeline.connectors)
+
+
 class ResumableEnvRunner(SingleAgentEnvRunner):
     """``SingleAgentEnvRunner`` plus its env, open episodes and exploration RNG in checkpoints."""
+
+    def __init__(self, *, config, **kwargs):
+        super().__init__(config=config, **kwargs)
+        self._env_to_module = _untimed(self._env_to_module, EnvToModulePipeline, _UntimedEnvToModulePipeline)
+        self._module_to_env = _untimed(self._module_to_env, ModuleToEnvPipeline, _UntimedModuleToEnvPipeline)
 
     @override(SingleAgentEnvRunner)
     def get_state(

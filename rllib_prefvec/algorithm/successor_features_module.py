@@ -156,12 +156,23 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
         psi = self._psi_from(self.psi_net, obs, heads)
         return gpi_actions(psi, self.target_preference if w is None else w)
 
-    # RLlib forward passes.
+    # RLlib forward passes. The module has no dropout or batch norm, so acting needs neither
+    # TorchRLModule's switch to eval mode and back on every call nor an autograd graph.
+    @override(TorchRLModule)
+    def forward_inference(self, batch: Dict[str, Any], **kwargs) -> Dict[str, Any]:
+        return self._forward_inference(batch, **kwargs)
+
+    @override(TorchRLModule)
+    def forward_exploration(self, batch: Dict[str, Any], **kwargs) -> Dict[str, Any]:
+        return self._forward_exploration(batch, **kwargs)
+
     @override(RLModule)
+    @torch.no_grad()
     def _forward_inference(self, batch: Dict[str, Any], **kwargs) -> Dict[str, Any]:
         return {Columns.ACTIONS: self.gpi_actions(batch[Columns.OBS])}
 
     @override(RLModule)
+    @torch.no_grad()
     def _forward_exploration(self, batch: Dict[str, Any], t: int = 0, **kwargs) -> Dict[str, Any]:
         q = self.compute_q_values(batch)[QF_PREDS]
         greedy = q.argmax(dim=-1)
