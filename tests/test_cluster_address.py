@@ -62,8 +62,16 @@ def head_node():
         head.kill()
         pytest.fail(f"the Ray head node did not come up: {head.stdout.read()[-2000:]}")
     yield address, head
-    os.killpg(head.pid, signal.SIGTERM)
-    head.wait(timeout=60)
+    # SIGTERM to `ray start` alone: it drains its node and stops its processes in ~2 s. Sent to the
+    # whole group, the GCS dies first and `ray start` waits 30 s for it to drain the node.
+    head.terminate()
+    try:
+        head.wait(timeout=60)
+    finally:
+        try:
+            os.killpg(head.pid, signal.SIGKILL)  # whatever of the group is still there
+        except ProcessLookupError:
+            pass
     shutil.rmtree(temp_dir, ignore_errors=True)
 
 
