@@ -1,5 +1,8 @@
 """The exact highway-env speed-ups against stock highway-env: the same simulation, bit for bit."""
 
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
+
 import numpy as np
 import pytest
 from highway_env.envs.common.observation import KinematicObservation
@@ -149,8 +152,9 @@ def test_kinematic_observation_matches_pandas_for_each_setting(scene):
     assert fast.dtype == stock.dtype == np.float32 and fast.tobytes() == stock.tobytes()
 
 
-def replay(env: IntersectionEnv, episodes: int) -> list:
+def replay(fast_simulation: bool, episodes: int) -> list:
     """Observations, rewards, φ, ends and every vehicle's state of seeded episodes of fixed actions."""
+    env = IntersectionEnv(fast_simulation=fast_simulation)
     trace = []
     for episode in range(episodes):
         actions = np.random.default_rng(episode).integers(env.action_space.n, size=20)
@@ -163,13 +167,17 @@ def replay(env: IntersectionEnv, episodes: int) -> list:
             trace.append((observation.tobytes(), reward, info["phi"].tobytes(), terminated, truncated, vehicles))
             if terminated or truncated:
                 break
+    env.close()
     return trace
 
 
 @pytest.mark.integration
 def test_fifty_seeded_episodes_are_bit_identical_on_stock_and_fast_highway_env():
-    stock, fast = IntersectionEnv(fast_simulation=False), IntersectionEnv()
-    stock_trace, fast_trace = replay(stock, 50), replay(fast, 50)
+    # The stock replay in a second process, so the two use both cores.
+    with ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        stock_replay = pool.submit(replay, False, 50)
+        fast_trace = replay(True, 50)
+        stock_trace = stock_replay.result()
     assert len(stock_trace) > 50 * 5  # whole episodes, not just resets
     assert any(entry[3] for entry in stock_trace[1:] if isinstance(entry, tuple))  # some end on a crash or arrival
     for step, (expected, actual) in enumerate(zip(stock_trace, fast_trace, strict=True)):
