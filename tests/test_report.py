@@ -7,10 +7,10 @@ import pandas as pd
 import pytest
 
 from rllib_prefvec.harness.cli import EXIT_BAD_INPUT, EXIT_OK, main
-from rllib_prefvec.harness.report import curriculum_lines, load_trials, mean_curve, summary_table
+from rllib_prefvec.harness.report import curriculum_lines, load_trials, mean_curve, replay_share_table, summary_table, write_report
 
 
-def write_trial(experiment, algo, seed, at_episodes, success, collision, tasks=None):
+def write_trial(experiment, algo, seed, at_episodes, success, collision, tasks=None, replayed_collisions=None):
     trial = experiment / f"{algo}_seed{seed}"
     trial.mkdir(parents=True)
     (trial / "params.json").write_text(json.dumps({"env": "gridworld", "algo": algo, "seed": seed}))
@@ -20,6 +20,8 @@ def write_trial(experiment, algo, seed, at_episodes, success, collision, tasks=N
         columns["curriculum/task"] = tasks
         columns["curriculum/w/collision"] = [[0.0, -50.0, -1000.0][t] for t in tasks]
         columns["curriculum/w/goal"] = [1.0] * len(tasks)
+    if replayed_collisions is not None:
+        columns["replay/collision_fraction"] = replayed_collisions
     pd.DataFrame(columns).to_csv(trial / "progress.csv", index=False)
 
 
@@ -57,6 +59,26 @@ def test_curricula_are_one_panel_per_algorithm_with_each_seeds_moving_weight_and
     np.testing.assert_array_equal(lines["prefvec_s"][0].switch_episodes, [300])
 
 
+def test_the_replayed_collision_share_is_averaged_per_task_then_over_seeds(experiment, tmp_path):
+    folder = tmp_path / "compare_gridworld_y"
+    nan = float("nan")
+    at = [100, 200, 300, 400]
+    write_trial(folder, "prefvec_d", 0, at, [0.0] * 4, [0.0] * 4, tasks=[0, 0, 1, 1], replayed_collisions=[nan, 0.2, 0.4, 0.6])
+    write_trial(folder, "prefvec_d", 1, at, [0.0] * 4, [0.0] * 4, tasks=[0, 0, 1, 1], replayed_collisions=[0.1, 0.3, 0.2, 0.2])
+    write_trial(folder, "prefvec_d_per", 0, at, [0.0] * 4, [0.0] * 4, tasks=[0, 1, 1, 1], replayed_collisions=[0.1, 0.1, 0.1, 0.4])
+    write_trial(folder, "dqn", 0, at, [0.0] * 4, [0.0] * 4)
+    table = replay_share_table(load_trials(folder), "gridworld").set_index(["algorithm", "task"])
+    # prefvec_d task 0: seed 0 0.2 (NaN left out), seed 1 0.2; task 1: seeds 0.5 and 0.2
+    assert table.loc[("prefvec_d", 0), "replayed collision share"] == "0.200 ± 0.000"
+    assert table.loc[("prefvec_d", 1), "replayed collision share"] == "0.350 ± 0.150"
+    assert table.loc[("prefvec_d_per", 1), "replayed collision share"] == "0.200 ± 0.000"
+    assert table.loc[("prefvec_d_per", 1), "seeds"] == 1 and len(table) == 4  # no row for DQN
+    assert replay_share_table(load_trials(experiment), "gridworld").empty  # nothing logged, no table
+    written = write_report(folder, tmp_path / "report")
+    assert tmp_path / "report" / "gridworld_replay.png" in written
+    assert "| prefvec_d | 1 | 2 | 0.350 ± 0.150 |" in (tmp_path / "report" / "gridworld.md").read_text()
+
+
 def test_mean_curve_interpolates_seeds_onto_the_episodes_they_share():
     rounds = [pd.DataFrame({"at_episodes": [0, 100], "success_rate": [0.0, 1.0]}),
               pd.DataFrame({"at_episodes": [0, 50, 100], "success_rate": [0.0, 0.0, 0.0]})]
@@ -74,6 +96,7 @@ def test_the_command_writes_tables_and_plots(experiment, tmp_path, capsys):
         assert (out / name).stat().st_size > 0
     assert (out / "gridworld_comparison.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert len(pd.read_csv(out / "gridworld.csv")) == 2
+    assert not (out / "gridworld_replay.png").exists()  # no replay metrics in this experiment
 
 
 def test_a_folder_without_trials_is_a_clear_error(tmp_path, capsys):

@@ -76,11 +76,11 @@ def summary_table(trials: list[Trial]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def markdown_table(table: pd.DataFrame) -> str:
-    """The summary table of one env as markdown."""
-    lines = ["| " + " | ".join(TABLE_COLUMNS) + " |", "| " + " | ".join("---" for _ in TABLE_COLUMNS) + " |"]
+def markdown_table(table: pd.DataFrame, columns: tuple[str, ...] = TABLE_COLUMNS) -> str:
+    """``columns`` of a table (by default the summary table of one env) as markdown."""
+    lines = ["| " + " | ".join(columns) + " |", "| " + " | ".join("---" for _ in columns) + " |"]
     for _, row in table.iterrows():
-        lines.append("| " + " | ".join(str(row[column]) for column in TABLE_COLUMNS) + " |")
+        lines.append("| " + " | ".join(str(row[column]) for column in columns) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -191,8 +191,60 @@ def plot_curricula(trials: list[Trial], env: str, path: Path) -> bool:
     return True
 
 
+def replay_share_table(trials: list[Trial], env: str, feature: str = "collision") -> pd.DataFrame:
+    """Per PrefVeC algorithm and task: the share of replayed transitions with ``feature`` non-zero.
+
+    Each seed's share of a task is the mean of ``replay/<feature>_fraction`` over the iterations
+    it trained on that task (NaN iterations, before learning starts, left out); the table gives
+    mean ± std over seeds (the paper's Fig. 3: wPER replays more collisions than PER).
+    """
+    column = f"replay/{feature}_fraction"
+    rows = []
+    for (group_env, algo), group in _groups(trials).items():
+        if group_env != env or column not in group[0].progress or "curriculum/task" not in group[0].progress:
+            continue
+        per_task: dict[int, list[float]] = {}
+        for trial in group:
+            shares = trial.progress.groupby("curriculum/task")[column].mean()
+            for task, share in shares.dropna().items():
+                per_task.setdefault(int(task), []).append(float(share))
+        for task in sorted(per_task):
+            rows.append({"algorithm": algo, "task": task, "seeds": len(per_task[task]),
+                         f"replayed {feature} share": mean_std(per_task[task]),
+                         "mean": float(np.mean(per_task[task])), "std": float(np.std(per_task[task]))})
+    return pd.DataFrame(rows, columns=["algorithm", "task", "seeds", f"replayed {feature} share", "mean", "std"])
+
+
+def plot_replay_share(table: pd.DataFrame, env: str, path: Path, feature: str = "collision") -> bool:
+    """Grouped bars: per task, each PrefVeC algorithm's replayed ``feature`` share (± std over seeds)."""
+    if table.empty:
+        return False
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    algorithms, tasks = list(dict.fromkeys(table["algorithm"])), sorted(table["task"].unique())
+    width = 0.8 / len(algorithms)
+    figure, axis = plt.subplots(figsize=(7, 3.5))
+    for i, algo in enumerate(algorithms):
+        rows = table[table["algorithm"] == algo].set_index("task").reindex(tasks)
+        axis.bar(np.arange(len(tasks)) + (i - (len(algorithms) - 1) / 2) * width, rows["mean"], width,
+                 yerr=rows["std"], label=algo, capsize=3)
+    axis.set_xticks(np.arange(len(tasks)), [f"task {t}" for t in tasks])
+    axis.set_ylabel(f"share of replayed transitions\nwith {feature}")
+    axis.set_title(f"{env}: replayed {feature} transitions per task (mean ± std over seeds)")
+    axis.grid(alpha=0.3, axis="y")
+    axis.legend(fontsize="small")
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+    return True
+
+
 def write_report(experiment_dir: str | Path, out_dir: str | Path | None = None) -> list[Path]:
-    """Write ``<env>.md``, ``<env>.csv``, ``<env>_comparison.png`` and ``<env>_curricula.png``; return them."""
+    """Write ``<env>.md``, ``<env>.csv``, ``<env>_comparison.png``, ``<env>_curricula.png`` and, where
+    PrefVeC logged its replay composition, ``<env>_replay.png``; return them."""
     trials = load_trials(experiment_dir)
     out = Path(out_dir) if out_dir is not None else Path(experiment_dir) / "report"
     out.mkdir(parents=True, exist_ok=True)
@@ -200,12 +252,19 @@ def write_report(experiment_dir: str | Path, out_dir: str | Path | None = None) 
     written = []
     for env in sorted(table["env"].unique()):
         env_table = table[table["env"] == env]
-        (out / f"{env}.md").write_text(f"## {env}\n\n" + markdown_table(env_table))
+        replay = replay_share_table(trials, env)
+        text = f"## {env}\n\n" + markdown_table(env_table)
+        if not replay.empty:
+            text += "\n\n### Replayed collision transitions per task (paper Fig. 3)\n\n"
+            text += markdown_table(replay, ("algorithm", "task", "seeds", "replayed collision share"))
+        (out / f"{env}.md").write_text(text)
         env_table.to_csv(out / f"{env}.csv", index=False)
         plot_comparison(trials, env, out / f"{env}_comparison.png")
         written += [out / f"{env}.md", out / f"{env}.csv", out / f"{env}_comparison.png"]
         if plot_curricula(trials, env, out / f"{env}_curricula.png"):
             written.append(out / f"{env}_curricula.png")
+        if plot_replay_share(replay, env, out / f"{env}_replay.png"):
+            written.append(out / f"{env}_replay.png")
     return written
 
 
