@@ -15,8 +15,10 @@ as PrefVeC, 41 min with other runs sharing the cores; docs/results-gridworld.md)
 success 0.00 and collisions 0.00 at every round, and 0.000 / 0.000 over 1,000 episodes at 6,000 --
 DQN stands still, as in the paper. The same seed to the full 20,000 episodes (2026-12-16, 116 min
 with other runs sharing the cores): 0 collisions in every round, success 0.07-0.20 in 11 of the 29
-rounds after 6,000 and 0.00 in the others; 0.092 / 0.000 over 1,000 final episodes. Seeds 1 and 2,
-stopped at ~3,100 episodes: success 0.00 in every round, no collisions from ~1,000 episodes on.
+rounds after 6,000 and 0.00 in the others; 0.092 / 0.000 over 1,000 final episodes. Seeds 1 and 2
+to 20,000 (114 min each, two runs on the 2 cores): 0.00 success in every round to 6,016 / 7,006,
+later mostly 0.00 with single rounds up to 0.60 / 0.50, never a collision after the first rounds;
+0.116 / 0.000 and 0.030 / 0.000 over 1,000 final episodes. DQN never solves GridWorld here.
 """
 
 import sys
