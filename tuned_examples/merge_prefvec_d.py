@@ -17,8 +17,8 @@ How to run (the paper's budget is 300,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/merge_prefvec_d.py [--episodes 300000] [--seed 0] [--num-env-runners 2]
 
 Results to expect: not measured with the current defaults (terminal time limit, the published
-code's settings), and never at the paper's budget (300,000 episodes: ~7 h of sampling with 2 env
-runners plus ~6 h of learning here, docs/performance.md). Only 8-episode smoke runs were made
+code's settings), and never at the paper's budget (300,000 episodes: 7.5-9.7 h of sampling with 2 env
+runners plus ~2.5 h of PrefVeC learning here, longer for DQN; docs/cluster.md). Only 8-episode smoke runs were made
 (tests/test_driving_training_integration.py): they train and evaluate.
 """
 
