@@ -17,7 +17,7 @@ How to run (the paper's budget is 90,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/intersection_prefvec_d.py [--episodes 90000] [--seed 0] [--num-env-runners 2]
 
 Results to expect: not measured at a useful budget. The paper's 90,000 episodes would take about
-3.2-4.0 h of sampling with 2 env runners plus ~0.8 h of PrefVeC learning (longer for DQN) on
+3.2-4.0 h of sampling with 2 env runners plus ~0.8 h of PrefVeC learning on
 this 2-core machine (docs/cluster.md: 80.8 sampled steps/s with 2 runners, 312 updates/s, measured
 2026-12-16). Only 8-episode smoke runs with 2
 env runners were made (tests/test_driving_training_integration.py): they train and evaluate.

@@ -19,7 +19,7 @@ How to run (the paper's budget is 300,000 episodes, 3 seeds):
 
 Results to expect: not measured with the current defaults (terminal time limit, the published
 code's settings), and never at the paper's budget (300,000 episodes: 7.5-9.7 h of sampling with 2 env
-runners plus ~2.5 h of PrefVeC learning here, longer for DQN; docs/cluster.md). Only 8-episode smoke runs were made
+runners plus ~2.5 h of PrefVeC learning here; docs/cluster.md). Only 8-episode smoke runs were made
 (tests/test_driving_training_integration.py): they train and evaluate.
 """
 
