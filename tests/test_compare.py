@@ -20,16 +20,18 @@ REPOSITORY = Path(__file__).resolve().parents[1]
 GRID_W_T = GridWorldEnv.target_preference
 
 
-def test_trial_metrics_keep_the_common_keys_and_the_curriculum():
+def test_trial_metrics_keep_the_common_keys_the_curriculum_and_the_replay_share():
     result = {"episodes_total": 12, "env_steps_total": 99, "collision_rate": 0.5, "success_rate": 0.25,
               "episode_return_mean": -3.0, "eval": {"success_rate": 1.0, "num_episodes": 5},
               "curriculum": {"task": 1, "w": {"collision": -2.0, "goal": 1.0}, "switched_at_episodes": [6]},
-              "learners": {"huge": "nested"}}
+              "replay": {"collision_fraction": 0.3, "goal_fraction": 0.1}, "learners": {"huge": "nested"}}
     metrics = trial_metrics(result)
     assert metrics["episodes_total"] == 12 and metrics["eval"]["success_rate"] == 1.0
     assert metrics["eval"]["collision_rate"] != metrics["eval"]["collision_rate"]  # NaN: not measured
     assert metrics["curriculum"] == {"task": 1, "w": {"collision": -2.0, "goal": 1.0}}
+    assert metrics["replay"] == {"collision_fraction": 0.3, "goal_fraction": 0.1}
     assert "learners" not in metrics
+    assert "replay" not in trial_metrics({"episodes_total": 1})  # baselines have none
 
 
 @pytest.mark.parametrize("argv, message", [

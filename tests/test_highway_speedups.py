@@ -124,7 +124,12 @@ def test_a_pairs_conflict_matches_stock_with_trajectories_predicted_once(scene):
         road._trajectories = {}
         fast = [road.is_conflict_possible(a, b) for i, a in enumerate(vehicles) for b in vehicles[i + 1:]]
         assert len(predictions) == len(vehicles)
+        # Another horizon is another prediction, not the cached one.
+        longer = [road.is_conflict_possible(a, b, horizon=6) for i, a in enumerate(vehicles) for b in vehicles[i + 1:]]
+        assert len(predictions) == 2 * len(vehicles)
         road._trajectories = None
+        assert longer == [bool(RegulatedRoad.is_conflict_possible(a, b, horizon=6))
+                          for i, a in enumerate(vehicles) for b in vehicles[i + 1:]]
         # highway-env returns None for "no conflict"; enforce_road_rules only tests the truth value.
         stock = [bool(RegulatedRoad.is_conflict_possible(a, b)) for i, a in enumerate(vehicles) for b in vehicles[i + 1:]]
     finally:

@@ -173,7 +173,7 @@ class FastRegulatedRoad(RegulatedRoad, _PreScreenedCollisionsRoad):
     Its ``step`` is ``RegulatedRoad.step``, whose ``super().step`` is the pre-screened ``Road.step``.
     """
 
-    _trajectories: dict[int, tuple[np.ndarray, tuple[Any, ...], tuple[Any, ...]]] | None = None
+    _trajectories: dict[tuple[int, int, float], tuple[np.ndarray, tuple[Any, ...], tuple[Any, ...]]] | None = None
 
     def enforce_road_rules(self) -> None:
         self._trajectories = {}
@@ -182,19 +182,18 @@ class FastRegulatedRoad(RegulatedRoad, _PreScreenedCollisionsRoad):
         finally:
             self._trajectories = None
 
-    def _trajectory(self, vehicle: Any, times: np.ndarray) -> tuple[np.ndarray, tuple[Any, ...], tuple[Any, ...]]:
-        key = id(vehicle)
+    def _trajectory(self, vehicle: Any, horizon: int, step: float) -> tuple[np.ndarray, tuple[Any, ...], tuple[Any, ...]]:
+        key = (id(vehicle), horizon, step)
         if key not in self._trajectories:
-            positions, headings = vehicle.predict_trajectory_constant_speed(times)
+            positions, headings = vehicle.predict_trajectory_constant_speed(np.arange(step, horizon, step))
             self._trajectories[key] = (np.array(positions, dtype=np.float64).reshape(-1, 2), positions, headings)
         return self._trajectories[key]
 
     def is_conflict_possible(self, v1: Any, v2: Any, horizon: int = 3, step: float = 0.25) -> bool:
         if self._trajectories is None:  # called from outside enforce_road_rules: nothing cached
             return RegulatedRoad.is_conflict_possible(v1, v2, horizon, step)
-        times = np.arange(step, horizon, step)
-        stacked_1, positions_1, headings_1 = self._trajectory(v1, times)
-        stacked_2, positions_2, headings_2 = self._trajectory(v2, times)
+        stacked_1, positions_1, headings_1 = self._trajectory(v1, horizon, step)
+        stacked_2, positions_2, headings_2 = self._trajectory(v2, horizon, step)
         steps = min(len(positions_1), len(positions_2))
         gaps = np.sqrt(np.sum((stacked_2[:steps] - stacked_1[:steps]) ** 2, axis=1))
         # The screen keeps a margin; highway-env's own pre-check and rectangle test then decide.
@@ -253,7 +252,7 @@ class FastKinematicObservation(KinematicObservation):
 
 
 class FastIntersectionEnv(HighwayIntersectionEnv):
-    """highway-env's ``intersection-v0`` on the three exact speed-ups above."""
+    """highway-env's ``intersection-v0`` on the exact speed-ups above."""
 
     def define_spaces(self) -> None:
         super().define_spaces()

@@ -19,13 +19,14 @@ from typing import Any, Sequence
 import ray
 from ray import tune
 
+from rllib_prefvec.constants import REPLAY
 from rllib_prefvec.envs.time_limit import check_time_limit_mode
 from rllib_prefvec.harness.cluster import check_address_reachable, cpus_per_env_runner, init_ray
 from rllib_prefvec.harness.metrics_callback import EpisodeOutcomeMetrics
 from rllib_prefvec.harness.training import ProgressPrinter, TrialSettings, build_algorithm_config
 from rllib_prefvec.harness.registry import get_algorithm, get_env
 
-# What every trial reports to Tune (docs/design.md, "Result keys"); PrefVeC adds its curriculum.
+# What every trial reports to Tune (docs/design.md, "Result keys"); PrefVeC adds its curriculum and replay share.
 COMMON_KEYS = ("episodes_total", "env_steps_total", "collision_rate", "success_rate", "episode_return_mean")
 EVAL_KEYS = ("collision_rate", "success_rate", "episode_return_mean", "num_episodes", "at_episodes")
 CHECKPOINT_INTERVAL_S = 120.0
@@ -34,12 +35,15 @@ EXPERIMENT_PREFIX = "compare_"
 
 
 def trial_metrics(result: dict[str, Any]) -> dict[str, Any]:
-    """The common keys of an RLlib result, plus PrefVeC's curriculum (Tune flattens ``eval/...``)."""
+    """The common keys of an RLlib result, plus PrefVeC's curriculum and replay composition (Tune
+    flattens ``eval/...``)."""
     metrics: dict[str, Any] = {key: result.get(key, float("nan")) for key in COMMON_KEYS}
     evaluation = result.get("eval", {})
     metrics["eval"] = {key: evaluation.get(key, float("nan")) for key in EVAL_KEYS}
     if result.get("curriculum"):
         metrics["curriculum"] = {"task": result["curriculum"]["task"], "w": dict(result["curriculum"]["w"])}
+    if result.get(REPLAY):
+        metrics[REPLAY] = dict(result[REPLAY])
     return metrics
 
 
