@@ -8,11 +8,11 @@ prioritized replay of 500,000 (baselines/rllib_baselines.py: dqn_config).
 How to run (the paper's budget is 90,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/intersection_dqn.py [--episodes 90000] [--seed 0] [--num-env-runners 2]
 
-Results to expect: not measured at a useful budget. The paper's 90,000 episodes would take about
-3.2-4.0 h of sampling with 2 env runners plus more learning than PrefVeC's ~0.8 h on
-this 2-core machine (docs/cluster.md: 80.8 sampled steps/s with 2 runners, 312 updates/s, measured
-2026-12-16). Only 8-episode smoke runs with 2
-env runners were made (tests/test_driving_training_integration.py): they train and evaluate.
+Results to expect (docs/results-intersection.md, 3 seeds, 2,000 episodes, 2026-12-16): it learns to
+wait, as in the paper: from ~750 episodes on 0.00 success in nearly every evaluation round, final
+0.007 ± 0.009 success and 0.067 ± 0.009 collisions. The paper's 90,000 episodes would take about
+3.2-4.0 h of sampling with 2 env runners plus more learning than PrefVeC's ~0.8 h on this 2-core
+machine (docs/cluster.md).
 """
 
 import sys

@@ -17,11 +17,11 @@ The config this runs (rllib_prefvec/algorithm/variants.py), with the paper's def
 How to run (the paper's budget is 90,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/intersection_prefvec_s.py [--episodes 90000] [--seed 0] [--num-env-runners 2]
 
-Results to expect: not measured at a useful budget. The paper's 90,000 episodes would take about
-3.2-4.0 h of sampling with 2 env runners plus ~0.8 h of PrefVeC learning on
-this 2-core machine (docs/cluster.md: 80.8 sampled steps/s with 2 runners, 312 updates/s, measured
-2026-12-16). Only 8-episode smoke runs with 2
-env runners were made (tests/test_driving_training_integration.py): they train and evaluate.
+Results to expect (docs/results-intersection.md, 3 seeds, 2,000 episodes, 2026-12-16): not yet the
+paper's. At 2,000 episodes (2.2 % of the paper's budget, ~333 per task of the static list) the
+evaluation under w_T ends at 0.040 ± 0.043 success and 0.160 ± 0.043 collisions; the left turn is
+not learnt. The paper's 90,000 episodes would take about 3.2-4.0 h of sampling with 2 env runners
+plus ~0.8 h of PrefVeC learning on this 2-core machine (docs/cluster.md).
 """
 
 import sys

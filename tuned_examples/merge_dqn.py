@@ -8,10 +8,11 @@ prioritized replay of 500,000 (baselines/rllib_baselines.py: dqn_config).
 How to run (the paper's budget is 300,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/merge_dqn.py [--episodes 300000] [--seed 0] [--num-env-runners 2]
 
-Results to expect: not measured with the current defaults (terminal time limit, the published
-code's settings), and never at the paper's budget (300,000 episodes: 7.5-9.7 h of sampling with 2 env
-runners here plus its learner's time; docs/cluster.md). Only 8-episode smoke runs were made
-(tests/test_driving_training_integration.py): they train and evaluate.
+Results to expect (docs/results-merge.md, 3 seeds, 1,000 episodes, 2026-12-16): at 1,000 episodes it
+has not stalled yet in two of three seeds: final 0.473 ± 0.336 success and 0.173 ± 0.127
+collisions (seeds 1 and 2: 0.68 and 0.74 success with 0.30 and 0.22 collisions; seed 0: 0.00 /
+0.00). In the paper (300,000 episodes) PrefVeC_D reaches significantly higher success than DQN,
+which was not run here (docs/cluster.md has the cluster commands).
 """
 
 import sys

@@ -17,10 +17,11 @@ The config this runs (rllib_prefvec/algorithm/variants.py), with the paper's def
 How to run (the paper's budget is 300,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/merge_prefvec_s.py [--episodes 300000] [--seed 0] [--num-env-runners 2]
 
-Results to expect: not measured with the current defaults (terminal time limit, the published
-code's settings), and never at the paper's budget (300,000 episodes: 7.5-9.7 h of sampling with 2 env
-runners plus ~2.5 h of PrefVeC learning here; docs/cluster.md). Only 8-episode smoke runs were made
-(tests/test_driving_training_integration.py): they train and evaluate.
+Results to expect (docs/results-merge.md, 3 seeds, 1,000 episodes, 2026-12-16): not yet the paper's.
+At 1,000 episodes (0.33 % of the paper's budget, ~167 per task of the static list) the evaluation
+under w_T ends at 0.107 ± 0.047 success and 0.080 ± 0.043 collisions. The paper's 300,000 episodes
+would take 7.5-9.7 h of sampling with 2 env runners plus ~2.5 h of PrefVeC learning here
+(docs/cluster.md).
 """
 
 import sys
