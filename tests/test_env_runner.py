@@ -1,15 +1,30 @@
 """PrefVeC's env runner against RLlib's own: the same episodes, without per-step connector telemetry."""
 
 import numpy as np
+import pytest
 import torch
+from ray.rllib.connectors.connector_v2 import ConnectorV2
 from ray.rllib.env.single_agent_env_runner import SingleAgentEnvRunner
 
 from rllib_prefvec import PrefVeCConfig
+from rllib_prefvec.algorithm.acting_connectors import (
+    DEFAULT_ENV_TO_MODULE_PIECES,
+    DEFAULT_MODULE_TO_ENV_PIECES,
+    LatestObservationsToTensor,
+    ModuleOutputsToNumpy,
+)
 from rllib_prefvec.algorithm.resumable_env_runner import (
     ResumableEnvRunner,
     _UntimedEnvToModulePipeline,
     _UntimedModuleToEnvPipeline,
 )
+
+
+class PassThrough(ConnectorV2):
+    """A user's own env-to-module piece (it changes nothing, so the episodes stay comparable)."""
+
+    def __call__(self, *, rl_module, batch, episodes, explore=None, shared_data=None, **kwargs):
+        return batch
 
 
 def metric_keys(metrics: dict, prefix=()) -> set:
@@ -19,27 +34,50 @@ def metric_keys(metrics: dict, prefix=()) -> set:
     return keys
 
 
-def sampled(runner_class):
+def sampled(runner_class, explore=True, user_connector=False):
     torch.manual_seed(0)  # module weights and ε-greedy draws
     config = PrefVeCConfig().environment("prefvec/GridWorld-v0").debugging(seed=0)
+    if user_connector:
+        config = config.env_runners(env_to_module_connector=lambda env, spaces, device: [PassThrough()])
     runner = runner_class(config=config)
-    episodes = runner.sample(num_timesteps=300)
+    episodes = runner.sample(num_timesteps=300, explore=explore)
     return runner, episodes
 
 
-def test_same_episodes_as_rllibs_runner_with_the_same_connector_pieces_and_no_connector_timers():
-    stock, stock_episodes = sampled(SingleAgentEnvRunner)
-    ours, our_episodes = sampled(ResumableEnvRunner)
+def assert_same_episodes(ours, theirs):
+    assert len(ours) == len(theirs) > 0
+    for mine, stock in zip(ours, theirs):
+        for get in ("get_observations", "get_actions", "get_rewards"):
+            np.testing.assert_array_equal(getattr(mine, get)(), getattr(stock, get)())
+            assert getattr(mine, get)().dtype == getattr(stock, get)().dtype
+        assert (mine.is_terminated, mine.is_truncated) == (stock.is_terminated, stock.is_truncated)
+
+
+@pytest.mark.parametrize("explore", [True, False], ids=["exploration", "gpi_inference"])
+def test_one_piece_each_way_gives_rllibs_episodes_and_no_connector_timers(explore):
+    stock, stock_episodes = sampled(SingleAgentEnvRunner, explore=explore)
+    ours, our_episodes = sampled(ResumableEnvRunner, explore=explore)
+    assert [type(c) for c in stock._env_to_module.connectors] == list(DEFAULT_ENV_TO_MODULE_PIECES)
+    assert [type(c) for c in stock._module_to_env.connectors] == list(DEFAULT_MODULE_TO_ENV_PIECES)
     assert type(ours._env_to_module) is _UntimedEnvToModulePipeline
     assert type(ours._module_to_env) is _UntimedModuleToEnvPipeline
-    for mine, theirs in ((ours._env_to_module, stock._env_to_module), (ours._module_to_env, stock._module_to_env)):
-        assert [type(c) for c in mine.connectors] == [type(c) for c in theirs.connectors]
-    assert len(our_episodes) == len(stock_episodes) > 10
-    for mine, theirs in zip(our_episodes, stock_episodes):
-        np.testing.assert_array_equal(mine.get_observations(), theirs.get_observations())
-        np.testing.assert_array_equal(mine.get_actions(), theirs.get_actions())
-        np.testing.assert_array_equal(mine.get_rewards(), theirs.get_rewards())
+    assert [type(c) for c in ours._env_to_module.connectors] == [LatestObservationsToTensor]
+    assert [type(c) for c in ours._module_to_env.connectors] == [ModuleOutputsToNumpy]
+    assert ours._env_to_module.observation_space == stock._env_to_module.observation_space
+    assert len(stock_episodes) > 10
+    assert_same_episodes(our_episodes, stock_episodes)
     stock_keys, our_keys = metric_keys(stock.get_metrics()), metric_keys(ours.get_metrics())
     assert {key for key in stock_keys if "connectors" in key} and not {key for key in our_keys if "connectors" in key}
     assert {("env_step_timer",), ("rlmodule_inference_timer",), ("num_env_steps_sampled",)} <= our_keys
+    stock.stop(), ours.stop()
+
+
+def test_a_users_own_connector_keeps_rllibs_pieces_around_it_untimed():
+    stock, stock_episodes = sampled(SingleAgentEnvRunner, user_connector=True)
+    ours, our_episodes = sampled(ResumableEnvRunner, user_connector=True)
+    pieces = [type(c) for c in ours._env_to_module.connectors]
+    assert PassThrough in pieces and pieces == [type(c) for c in stock._env_to_module.connectors]
+    assert [type(c) for c in ours._module_to_env.connectors] == list(DEFAULT_MODULE_TO_ENV_PIECES)
+    assert type(ours._env_to_module) is _UntimedEnvToModulePipeline
+    assert_same_episodes(our_episodes, stock_episodes)
     stock.stop(), ours.stop()

@@ -152,7 +152,7 @@ def test_acting_skips_rllibs_mode_switch_and_autograd_but_draws_the_same_actions
         switches, graphs = [], []
         module.eval, module.train = (lambda *a: switches.append("eval")), (lambda *a: switches.append("train"))
         psi_from = module._psi_from
-        module._psi_from = lambda *args: graphs.append(psi_from(*args).requires_grad) or psi_from(*args)
+        module._psi_from = lambda *args, **kw: graphs.append(psi_from(*args, **kw).requires_grad) or psi_from(*args, **kw)
         try:
             torch.manual_seed(1)
             actions = getattr(module, forward)({Columns.OBS: obs}, t=0)[Columns.ACTIONS]
@@ -161,6 +161,35 @@ def test_acting_skips_rllibs_mode_switch_and_autograd_but_draws_the_same_actions
         assert switches == [] and module.training
         assert graphs == [False] and torch.equal(actions, expected)
     assert module.compute_q_values({Columns.OBS: obs})[QF_PREDS].requires_grad  # training forwards keep autograd
+
+
+@pytest.mark.parametrize("network", ["per_feature", "shared"])
+def test_acting_follows_every_weight_change_while_it_reuses_the_parameter_views(network):
+    module, obs = make_module(network=network), torch.rand(32, OBS)
+
+    def acts_like_a_fresh_forward():
+        module.set_epsilon(0.0)  # greedy (a loaded state dict brings its own ε)
+        task = int(module.active_task)
+        greedy = (reference_psi(module, obs, task) @ module.preferences[task]).argmax(-1)
+        assert torch.equal(module.forward_exploration({Columns.OBS: obs})[Columns.ACTIONS], greedy)
+        heads = torch.stack([reference_psi(module, obs, k) for k in range(task + 1)])
+        assert torch.equal(module.forward_inference({Columns.OBS: obs})[Columns.ACTIONS],
+                           gpi_actions(heads, module.target_preference))
+
+    acts_like_a_fresh_forward()
+    other = make_module(network=network)
+    with torch.no_grad():
+        for parameter in other.psi_net.parameters():
+            parameter.normal_()
+    module.load_state_dict(other.state_dict())  # a weight sync: copies into the same storage
+    acts_like_a_fresh_forward()
+    module.start_task(1, [-3.0, 1.0])  # other rows
+    with torch.no_grad():
+        module.psi_net.weights[0][D if network == "per_feature" else 1].normal_()  # the new head moves away from its copy
+    acts_like_a_fresh_forward()
+    for parameter in module.psi_net.parameters():  # new storage, as `to()` or an assigning load would give
+        parameter.data = torch.randn_like(parameter)
+    acts_like_a_fresh_forward()
 
 
 def reference_target_psi(module, obs, head):

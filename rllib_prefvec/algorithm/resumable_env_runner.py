@@ -10,9 +10,11 @@ episode chunks RLlib carries between ``sample()`` calls, and the torch RNG state
 An env that cannot be pickled (Merge: libsumo holds a running SUMO) is left out with a warning;
 such a run resumes with fresh episodes.
 
-It also runs RLlib's env-to-module and module-to-env pipelines without their per-step telemetry
+It also runs its env-to-module and module-to-env pipelines without their per-step telemetry
 (a timer per connector piece, and episode-length sums): on Merge that bookkeeping was ~16 % of a
 sampled step (docs/performance.md). The runner's own timers (env step, module forward, sample) stay.
+Where RLlib's default pieces would do nothing but stack observations and convert actions (see
+``acting_connectors``), the pipelines hold one piece each that does just that.
 """
 
 from __future__ import annotations
@@ -33,6 +35,12 @@ from ray.rllib.env.single_agent_env_runner import SingleAgentEnvRunner
 from ray.rllib.utils.annotations import override
 from ray.rllib.utils.typing import StateDict
 from ray.util.debug import log_once
+
+from rllib_prefvec.algorithm.acting_connectors import (
+    LatestObservationsToTensor,
+    ModuleOutputsToNumpy,
+    acting_pipelines_apply,
+)
 
 logger = logging.getLogger(__name__)
 
@@ -94,12 +102,11 @@ class _UntimedModuleToEnvPipeline(ModuleToEnvPipeline):
         return super().__call__(**kwargs)
 
 
-def _untimed(pipeline, stock_class, untimed_class):
-    """The same connector pieces in ``untimed_class``; a pipeline of any other class as it is."""
+def _untimed(pipeline, stock_class, untimed_class, pieces):
+    """``pieces`` in ``untimed_class``; a pipeline of any other class as it is."""
     if type(pipeline) is not stock_class:
         return pipeline
-    return untimed_class(pipeline.input_observation_space, pipeline.input_action_space,
-                         connectors=pipeline.connectors)
+    return untimed_class(pipeline.input_observation_space, pipeline.input_action_space, connectors=pieces)
 
 
 class ResumableEnvRunner(SingleAgentEnvRunner):
@@ -107,8 +114,14 @@ class ResumableEnvRunner(SingleAgentEnvRunner):
 
     def __init__(self, *, config, **kwargs):
         super().__init__(config=config, **kwargs)
-        self._env_to_module = _untimed(self._env_to_module, EnvToModulePipeline, _UntimedEnvToModulePipeline)
-        self._module_to_env = _untimed(self._module_to_env, ModuleToEnvPipeline, _UntimedModuleToEnvPipeline)
+        to_module, to_env = self._env_to_module.connectors, self._module_to_env.connectors
+        if self.env is not None and self.module is not None and acting_pipelines_apply(
+                self.env.single_observation_space, self.env.single_action_space, self.module, to_module, to_env):
+            to_module, to_env = [LatestObservationsToTensor()], [ModuleOutputsToNumpy()]
+        self._env_to_module = _untimed(self._env_to_module, EnvToModulePipeline, _UntimedEnvToModulePipeline,
+                                       to_module)
+        self._module_to_env = _untimed(self._module_to_env, ModuleToEnvPipeline, _UntimedModuleToEnvPipeline,
+                                       to_env)
 
     @override(SingleAgentEnvRunner)
     def get_state(

@@ -57,19 +57,27 @@ class StackedMLP(nn.Module):
         """Outputs of the selected heads: (H, B, out) for a slice, (B, out) for one head index."""
         if isinstance(heads, int):
             return self.forward(x, slice(heads, heads + 1))[0]
-        hidden = x.unsqueeze(0).expand(len(range(self.num_heads)[heads]), *x.shape)
-        last = len(self.weights) - 1
-        for layer, (weight, bias) in enumerate(zip(self.weights, self.biases)):
-            hidden = torch.baddbmm(bias[heads].unsqueeze(1), hidden, weight[heads])
-            if layer < last:
-                hidden = torch.relu(hidden)
-        return hidden
+        return apply_layers(self.layers(heads), x)
+
+    def layers(self, heads: slice) -> List[Tuple[torch.Tensor, torch.Tensor]]:
+        """(bias (H, 1, out), weight (H, in, out)) per layer of the heads ``heads``: views of the parameters."""
+        return [(bias[heads].unsqueeze(1), weight[heads]) for weight, bias in zip(self.weights, self.biases)]
 
     @torch.no_grad()
     def copy_head(self, source: int, destination: int) -> None:
         """Overwrite head ``destination`` with head ``source``."""
         for parameter in [*self.weights, *self.biases]:
             parameter[destination].copy_(parameter[source])
+
+
+def apply_layers(layers: Sequence[Tuple[torch.Tensor, torch.Tensor]], x: torch.Tensor) -> torch.Tensor:
+    """The stacked MLPs of ``layers`` (from :meth:`StackedMLP.layers`) on ``x`` (B, in): (H, B, out)."""
+    hidden = x.unsqueeze(0).expand(layers[0][1].shape[0], *x.shape)
+    for layer, (bias, weight) in enumerate(layers):
+        hidden = torch.baddbmm(bias, hidden, weight)
+        if layer < len(layers) - 1:
+            hidden = torch.relu(hidden)
+    return hidden
 
 
 class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnlyAPI, QNetAPI):
@@ -116,14 +124,22 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
         self.register_buffer("preferences", preferences)
         self.register_buffer("target_preference", target)
         self.register_buffer("epsilon", torch.tensor(float(config.get("initial_epsilon", 0.5))))
+        self._acting_views: Dict[Tuple[int, int], Any] = {}  # see _acting_layers
 
     # Successor features.
-    def _psi_from(self, net: StackedMLP, obs: torch.Tensor, heads: slice | int) -> torch.Tensor:
-        """ψ of the tasks ``heads`` (a slice: (K', B, A, d); one index: (B, A, d))."""
+    def _psi_from(self, net: StackedMLP, obs: torch.Tensor, heads: slice | int, *,
+                  reuse_views: bool = False) -> torch.Tensor:
+        """ψ of the tasks ``heads`` (a slice: (K', B, A, d); one index: (B, A, d)).
+
+        ``reuse_views`` (acting under ``no_grad`` only) takes the online layers from
+        :meth:`_acting_layers` instead of slicing the parameters again.
+        """
         tasks = slice(heads, heads + 1) if isinstance(heads, int) else heads
         start, stop, _ = tasks.indices(self.num_tasks)
         n = self.nets_per_task
-        out = net(obs.reshape(obs.shape[0], -1).float(), slice(start * n, stop * n))  # (K'·n, B, out)
+        rows = slice(start * n, stop * n)
+        layers = self._acting_layers(rows) if reuse_views else net.layers(rows)
+        out = apply_layers(layers, obs.reshape(obs.shape[0], -1).float())  # (K'·n, B, out)
         batch = out.shape[1]
         if self.network == "per_feature":  # (K'·d, B, A) -> (K', B, A, d)
             out = out.reshape(stop - start, self.num_features, batch, self.num_actions).permute(0, 2, 3, 1)
@@ -131,6 +147,21 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
             out = out.reshape(stop - start, batch, self.num_actions, self.num_features)
         out = torch.sigmoid(out) if self.output_activation == "sigmoid" else out
         return out[0] if isinstance(heads, int) else out
+
+    def _acting_layers(self, rows: slice) -> List[Tuple[torch.Tensor, torch.Tensor]]:
+        """The online layers of ``rows``, kept between acting calls while no parameter moves.
+
+        At batch 1, slicing the stacked parameters again on every step was half the cost of
+        acting (docs/performance.md). The views follow in-place writes (weight syncs and
+        optimizer steps copy into the parameters), so they are rebuilt only for other rows or
+        when a parameter's storage is replaced (``to()``, loading with ``assign=True``).
+        """
+        key = tuple(parameter.data_ptr() for parameter in self.psi_net.parameters())
+        cached = self._acting_views.get((rows.start, rows.stop))
+        if cached is None or cached[0] != key:
+            cached = (key, self.psi_net.layers(rows))
+            self._acting_views[(rows.start, rows.stop)] = cached
+        return cached[1]
 
     def psi(self, obs: torch.Tensor) -> torch.Tensor:
         """Online successor features of all K heads, shape (K, B, A, d)."""
@@ -169,13 +200,16 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
     @override(RLModule)
     @torch.no_grad()
     def _forward_inference(self, batch: Dict[str, Any], **kwargs) -> Dict[str, Any]:
-        return {Columns.ACTIONS: self.gpi_actions(batch[Columns.OBS])}
+        heads = slice(0, int(self.active_task) + 1)
+        psi = self._psi_from(self.psi_net, batch[Columns.OBS], heads, reuse_views=True)
+        return {Columns.ACTIONS: gpi_actions(psi, self.target_preference)}
 
     @override(RLModule)
     @torch.no_grad()
     def _forward_exploration(self, batch: Dict[str, Any], t: int = 0, **kwargs) -> Dict[str, Any]:
-        q = self.compute_q_values(batch)[QF_PREDS]
-        greedy = q.argmax(dim=-1)
+        task = int(self.active_task)
+        psi = self._psi_from(self.psi_net, batch[Columns.OBS], task, reuse_views=True)
+        greedy = (psi @ self.preferences[task]).argmax(dim=-1)
         random = torch.randint(self.num_actions, greedy.shape, device=greedy.device)
         explore = torch.rand(greedy.shape, device=greedy.device) < self.epsilon
         return {Columns.ACTIONS: torch.where(explore, random, greedy)}
