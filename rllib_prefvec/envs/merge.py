@@ -173,7 +173,7 @@ class MergeEnv(PreferenceMixin, gym.Env):
         if not self.action_space.contains(action):
             raise ValueError(f"invalid action {action!r}; expected an int in [0, {len(SPEED_CHANGES_MS) - 1}]")
         try:
-            speed = float(np.clip(self._ego["speed"] + SPEED_CHANGES_MS[int(action)], 0.0, EGO_MAX_SPEED_MS))
+            speed = min(max(self._ego["speed"] + SPEED_CHANGES_MS[int(action)], 0.0), EGO_MAX_SPEED_MS)
             self._sumo.vehicle.setSpeed(EGO_ID, speed)
             self._sumo.simulationStep()
             self._steps += 1
@@ -294,14 +294,14 @@ class MergeEnv(PreferenceMixin, gym.Env):
         self._ego = {"speed": depart_speed, "travelled": 0.0}
 
     # ---------------------------------------------------------------- observation
-    def _axis_position(self, vehicle: str) -> float:
-        """Signed distance (m) to the merge point along the vehicle's road: < 0 before it, > 0 after."""
+    def _axis_position(self, vehicle: str) -> tuple[str, float]:
+        """The vehicle's road and its signed distance (m) to the merge point along it: < 0 before, > 0 after."""
         road, position = self._sumo.vehicle.getRoadID(vehicle), self._sumo.vehicle.getLanePosition(vehicle)
         if road == MAIN_OUT:
-            return position
+            return road, position
         if road in (MAIN_IN, RAMP):
-            return position - self._edge_lengths[road]
-        return position - self._sumo.lane.getLength(self._sumo.vehicle.getLaneID(vehicle))  # inside the junction
+            return road, position - self._edge_lengths[road]
+        return road, position - self._sumo.lane.getLength(self._sumo.vehicle.getLaneID(vehicle))  # inside the junction
 
     def _observe(self, arrived: bool = False) -> np.ndarray:
         vehicle = self._sumo.vehicle
@@ -309,8 +309,7 @@ class MergeEnv(PreferenceMixin, gym.Env):
             self._ego.update(travelled=self._route_length - self._depart_pos, progress=1.0)
             ego_s, ego_y, ego_road, speed_limit = self._ego["s"], self._ego["y"], MAIN_OUT, self._ego["limit"]
         else:
-            ego_road = vehicle.getRoadID(EGO_ID)
-            ego_s, ego_y = self._axis_position(EGO_ID), vehicle.getPosition(EGO_ID)[1]
+            (ego_road, ego_s), ego_y = self._axis_position(EGO_ID), vehicle.getPosition(EGO_ID)[1]
             speed_limit = self._sumo.lane.getMaxSpeed(vehicle.getLaneID(EGO_ID))
             travelled = vehicle.getDistance(EGO_ID)
             self._ego.update(speed=vehicle.getSpeed(EGO_ID), s=ego_s, y=ego_y, limit=speed_limit,
@@ -321,17 +320,18 @@ class MergeEnv(PreferenceMixin, gym.Env):
         for other in vehicle.getIDList():
             if other == EGO_ID:
                 continue
-            dx = self._axis_position(other) - ego_s
+            road, s = self._axis_position(other)
+            dx = s - ego_s
             dy, speed = vehicle.getPosition(other)[1] - ego_y, vehicle.getSpeed(other)
             reading = (_clip(dx / DX_SCALE_M), _clip(dy / DY_SCALE_M), min(speed / SPEED_SCALE_MS, 1.0))
             if dx > 0 and dx < front_gap:
                 front, front_gap = reading, dx
             elif dx <= 0 and -dx < behind_gap:
                 behind, behind_gap = reading, -dx
-            if ego_road == RAMP and vehicle.getRoadID(other) == MAIN_IN and abs(dx) < side_gap:
+            if ego_road == RAMP and road == MAIN_IN and abs(dx) < side_gap:
                 side, side_gap = reading[1:], abs(dx)
         ego = (min(self._ego["speed"] / SPEED_SCALE_MS, 1.0), min(speed_limit / SPEED_SCALE_MS, 1.0),
-               float(np.clip(self._ego["progress"], 0.0, 1.0)))
+               min(max(self._ego["progress"], 0.0), 1.0))
         return np.array([*front, *behind, *side, *ego], dtype=np.float32)
 
     def _close_simulation(self) -> None:
