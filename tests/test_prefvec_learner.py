@@ -10,11 +10,15 @@ from ray.rllib.connectors.learner.add_next_observations_from_episodes_to_train_b
 from ray.rllib.core import DEFAULT_MODULE_ID
 from ray.rllib.core.columns import Columns
 from ray.rllib.env.single_agent_episode import SingleAgentEpisode
+from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
+from ray.rllib.utils.minibatch_utils import MiniBatchCyclicIterator
 from ray.rllib.utils.replay_buffers.prioritized_episode_buffer import PrioritizedEpisodeReplayBuffer
+
+from ray.rllib.utils.torch_utils import clip_gradients
 
 from rllib_prefvec import PrefVeCConfig
 from rllib_prefvec.constants import PHI
-from rllib_prefvec.algorithm.prefvec_learner import AddPhiFromEpisodesToTrainBatch
+from rllib_prefvec.algorithm.prefvec_learner import AddPhiFromEpisodesToTrainBatch, consecutive_minibatches
 from tests.chain_env import CHAIN_ID, CounterEnv
 
 
@@ -402,3 +406,42 @@ def test_the_single_finiteness_check_steps_exactly_as_rllibs_per_tensor_check_an
     assert not ours._all_finite(grads)
     ours.apply_gradients(grads)
     assert all(torch.isfinite(p).all() for p in module.psi_net.parameters())
+
+
+def test_clipping_by_value_on_the_active_rows_steps_exactly_as_rllibs_clip_of_the_whole_tensors():
+    buffer = random_chain_episodes()
+    batches = [buffer.sample(num_items=16, n_step=1, include_infos=True) for _ in range(10)]
+    ours, rllibs = build_learner(), build_learner()
+    rllibs.set_state(ours.get_state())
+    rllibs._get_clip_function = lambda: clip_gradients  # RLlib's own, over every row
+    clipped = []
+    for learner in (ours, rllibs):
+        learner.config.grad_clip = 1e-3  # small enough that the clip binds
+        learner.switch_task(1, [-0.5, 1.0])  # the active rows are not the first ones
+        before = head_parameters(learner, 1)
+        for episodes in batches:
+            learner.update(episodes=episodes, timesteps={"num_env_steps_sampled_lifetime": 0})
+        clipped.append(head_parameters(learner, 1))
+    module = ours.module[DEFAULT_MODULE_ID].unwrapped()
+    grads = {ours.get_param_ref(p): torch.full_like(p, 5.0) for p in module.psi_net.parameters()}
+    ours._get_clip_function()(grads, grad_clip=1.0, grad_clip_by="value")
+    rows = module.active_rows()
+    assert all(torch.all(g[rows] == 1.0) and torch.all(g[: rows.start] == 5.0) for g in grads.values())
+    assert all(torch.equal(a, b) for a, b in zip(*clipped))
+    assert any(not torch.equal(a, b) for a, b in zip(clipped[1], before))  # it did train
+
+
+def test_consecutive_minibatches_are_rllibs_minibatches_and_step_aside_where_rllib_would_do_more():
+    rows = torch.arange(40 * 3, dtype=torch.float32).reshape(40, 3)
+    batch = MultiAgentBatch({DEFAULT_MODULE_ID: SampleBatch({Columns.OBS: rows, Columns.ACTIONS: torch.arange(40)})}, 40)
+    stock = list(MiniBatchCyclicIterator(batch, minibatch_size=8, shuffle_batch_per_epoch=False))
+    ours = list(consecutive_minibatches(MiniBatchCyclicIterator(batch, minibatch_size=8, shuffle_batch_per_epoch=False)))
+    assert len(ours) == len(stock) == 5
+    for mine, theirs in zip(ours, stock):
+        assert mine.env_steps() == theirs.env_steps()
+        for column in (Columns.OBS, Columns.ACTIONS):
+            assert torch.equal(mine[DEFAULT_MODULE_ID][column], theirs[DEFAULT_MODULE_ID][column])
+    assert consecutive_minibatches(MiniBatchCyclicIterator(batch, minibatch_size=6, shuffle_batch_per_epoch=False)) is None
+    assert consecutive_minibatches(MiniBatchCyclicIterator(batch, minibatch_size=8, num_epochs=2,
+                                                           shuffle_batch_per_epoch=False)) is None
+    assert consecutive_minibatches(MiniBatchCyclicIterator(batch, minibatch_size=8, shuffle_batch_per_epoch=True)) is None

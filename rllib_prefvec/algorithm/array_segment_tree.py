@@ -51,10 +51,11 @@ class _ArrayStorage:
         indices = np.asarray(indices, dtype=np.int64)
         # The last occurrence of each index wins, as with one assignment after the other.
         last = len(indices) - 1 - np.unique(indices[::-1], return_index=True)[1]
-        nodes = indices[last] + self.capacity
+        nodes = indices[last] + self.capacity  # sorted, as np.unique returns them
         self.value[nodes] = np.asarray(values, dtype=np.float64)[last]
         while nodes[0] > 1:  # every leaf is at the same depth, so each step is one level up
-            nodes = np.unique(nodes >> 1)
+            nodes = nodes >> 1  # still sorted, so equal parents are neighbours
+            nodes = nodes[np.concatenate(([True], nodes[1:] != nodes[:-1]))]
             self.value[nodes] = self._combine(self.value[2 * nodes], self.value[2 * nodes + 1])
 
     def get_state(self) -> np.ndarray:

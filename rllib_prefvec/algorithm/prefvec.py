@@ -46,7 +46,6 @@ from ray.rllib.utils.metrics import (
     TD_ERROR_KEY,
     TIMERS,
 )
-from ray.rllib.utils.numpy import convert_to_numpy
 from ray.rllib.utils.replay_buffers.utils import update_priorities_in_episode_replay_buffer
 from ray.rllib.utils.serialization import serialize_type
 from ray.tune.registry import ENV_CREATOR, _global_registry
@@ -573,8 +572,11 @@ class PrefVeC(DQN):
             for result in learner_results:
                 for module_id, module_results in result.items():
                     if TD_ERROR_KEY in module_results:
-                        values = convert_to_numpy(module_results.pop(TD_ERROR_KEY).peek())
-                        priorities[module_id] = {TD_ERROR_KEY: np.concatenate([np.atleast_1d(v) for v in values])}
+                        # One list of floats per minibatch; RLlib's tree-walking `convert_to_numpy`
+                        # took ~1 ms per call for these 1,280 floats.
+                        values = module_results.pop(TD_ERROR_KEY).peek()
+                        priorities[module_id] = {
+                            TD_ERROR_KEY: np.concatenate([np.asarray(v, dtype=np.float64).ravel() for v in values])}
             self.metrics.aggregate(learner_results, key=LEARNER_RESULTS)
         with self.metrics.log_time((TIMERS, REPLAY_BUFFER_UPDATE_PRIOS_TIMER)):
             update_priorities_in_episode_replay_buffer(replay_buffer=self.local_replay_buffer, td_errors=priorities)

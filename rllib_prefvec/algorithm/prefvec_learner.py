@@ -12,7 +12,7 @@ number has not grown and would keep acting with the old head, w and ε.
 
 from __future__ import annotations
 
-from typing import Any, Dict, Sequence
+from typing import Any, Callable, Dict, Iterator, Optional, Sequence
 
 import numpy as np
 import torch
@@ -25,11 +25,15 @@ from ray.rllib.connectors.learner.add_next_observations_from_episodes_to_train_b
 )
 from ray.rllib.core import DEFAULT_MODULE_ID
 from ray.rllib.core.columns import Columns
+from ray.rllib.core.learner.learner import Learner
 from ray.rllib.core.learner.torch.torch_learner import TorchLearner
 from ray.rllib.core.learner.utils import update_target_network
 from ray.rllib.core.rl_module.apis import TargetNetworkAPI
+from ray.rllib.policy.sample_batch import MultiAgentBatch
 from ray.rllib.utils.annotations import override
+from ray.rllib.utils.minibatch_utils import MiniBatchCyclicIterator
 from ray.rllib.utils.metrics import NUM_TARGET_UPDATES, TD_ERROR_KEY
+from ray.rllib.utils.torch_utils import clip_gradients
 from ray.rllib.utils.typing import ModuleID
 
 from rllib_prefvec.constants import PHI, PRIORITY_MEAN_KEY, PSI, PSI_TARGET_NEXT, SF_LOSS_KEY
@@ -62,6 +66,27 @@ class AddPhiFromEpisodesToTrainBatch(ConnectorV2):
         return batch
 
 
+def consecutive_minibatches(iterator: MiniBatchCyclicIterator) -> Optional[Iterator[MultiAgentBatch]]:
+    """The minibatches ``iterator`` would yield, as plain slices, when the batch splits into them evenly.
+
+    PrefVeC's learner call is one pass, unshuffled, over a batch of ``updates × batch size`` rows.
+    RLlib's cyclic iterator then yields consecutive slices too, but concatenates each one from its
+    pieces (~0.1 ms per minibatch, about 3 % of an update). Returns None where it would do more
+    than slice: shuffling, sequences, several epochs or a remainder.
+    """
+    batch, size = iterator._batch, iterator._minibatch_size
+    lengths = {len(module_batch) for module_batch in batch.policy_batches.values()}
+    if (iterator._shuffle_batch_per_epoch or len(lengths) != 1 or not size
+            or any(module_batch._slice_seq_lens_in_B for module_batch in batch.policy_batches.values())):
+        return None
+    (length,) = lengths
+    if length % size or iterator._num_total_minibatches != length // size:
+        return None
+    return (MultiAgentBatch({module_id: module_batch[start:start + size]
+                             for module_id, module_batch in batch.policy_batches.items()}, len(batch))
+            for start in range(0, length, size))
+
+
 class PrefVeCTorchLearner(TorchLearner):
     """Learner of PrefVeC; one module (the ψ-network), hard target syncs every N gradient steps."""
 
@@ -79,6 +104,13 @@ class PrefVeCTorchLearner(TorchLearner):
         )
         self._gradient_steps = 0
         self._gradient_steps_at_last_sync = 0
+
+    @override(Learner)
+    def _create_iterator_if_necessary(self, **kwargs):
+        iterator = super()._create_iterator_if_necessary(**kwargs)
+        if type(iterator) is MiniBatchCyclicIterator:
+            return consecutive_minibatches(iterator) or iterator
+        return iterator
 
     @override(TorchLearner)
     def compute_loss_for_module(self, *, module_id: ModuleID, config, batch: Dict[str, Any], fwd_out: Dict[str, Any]):
@@ -144,11 +176,33 @@ class PrefVeCTorchLearner(TorchLearner):
             self.sync_target_networks()
             self._gradient_steps_at_last_sync = self._gradient_steps
 
-    @staticmethod
-    def _all_finite(gradients_dict) -> bool:
-        """Whether every gradient is free of nan and inf (a norm overflow counts as not finite)."""
-        grads = [grad for grad in gradients_dict.values() if grad is not None]
+    def _all_finite(self, gradients_dict) -> bool:
+        """Whether the active task's gradients are free of nan and inf (a norm overflow counts as not finite).
+
+        The other rows' gradients are exactly zero (their heads are not in the loss), and
+        ``ActiveRowsAdam`` never reads them.
+        """
+        rows = self.module[DEFAULT_MODULE_ID].unwrapped().active_rows()
+        grads = [grad[rows] for grad in gradients_dict.values() if grad is not None]
         return bool(torch.nn.utils.get_total_norm(grads).isfinite())
+
+    @override(TorchLearner)
+    def _get_clip_function(self) -> Callable:
+        """RLlib's ``clip_gradients``; clipping by value touches only the active task's rows.
+
+        The other rows are exactly zero, which a clip leaves as they are, so this is the same
+        result at 1/K of the work.
+        """
+        def clip(gradients_dict, *, grad_clip=None, grad_clip_by="value"):
+            if grad_clip is None or grad_clip_by != "value":
+                return clip_gradients(gradients_dict, grad_clip=grad_clip, grad_clip_by=grad_clip_by)
+            rows = self.module[DEFAULT_MODULE_ID].unwrapped().active_rows()
+            for grad in gradients_dict.values():
+                if grad is not None:
+                    grad[rows].clamp_(-grad_clip, grad_clip)
+            return None
+
+        return clip
 
     def sync_target_networks(self) -> None:
         """Copy every online network into its target (tau = 1)."""
