@@ -42,6 +42,8 @@ from ray.rllib.core.rl_module.rl_module import RLModule
 from ray.rllib.utils.annotations import override
 from ray.rllib.utils.typing import EpisodeType
 
+from rllib_prefvec.algorithm.successor_features_module import SuccessorFeaturesTorchModule
+
 # RLlib 2.61's default pieces of a single-agent env runner, in order.
 DEFAULT_ENV_TO_MODULE_PIECES = (AddObservationsFromEpisodesToBatch, AddTimeDimToBatchAndZeroPad,
                                 AddStatesFromEpisodesToBatch, BatchIndividualItems, NumpyToTensor)
@@ -60,8 +62,6 @@ def acting_pipelines_apply(observation_space: gym.Space, action_space: gym.Space
         env_to_module_pieces: the runner's env-to-module connector pieces.
         module_to_env_pieces: the runner's module-to-env connector pieces.
     """
-    from rllib_prefvec.algorithm.successor_features_module import SuccessorFeaturesTorchModule
-
     numpy_to_tensor = env_to_module_pieces[-1] if env_to_module_pieces else None
     return (
         tuple(map(type, env_to_module_pieces)) == DEFAULT_ENV_TO_MODULE_PIECES
@@ -70,7 +70,7 @@ def acting_pipelines_apply(observation_space: gym.Space, action_space: gym.Space
         and isinstance(action_space, gym.spaces.Discrete)
         and isinstance(module, SuccessorFeaturesTorchModule)
         and not module.is_stateful()
-        and numpy_to_tensor._device in (None, "cpu", torch.device("cpu"))
+        and numpy_to_tensor._device in (None, "cpu", torch.device("cpu"))  # RLlib keeps the device private
     )
 
 
