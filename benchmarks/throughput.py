@@ -19,12 +19,13 @@ Each is measured after learning has started.
 paper's settings, evaluation included) and says what share of its wall time a plain loop would
 need for the same env steps and updates.
 
-    .venv/bin/python benchmarks/throughput.py [--seconds 60] [--end-to-end 5000]
+    .venv/bin/python benchmarks/throughput.py [--seconds 60] [--end-to-end 5000] [--storage DIR]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import tempfile
 import time
 
@@ -145,11 +146,15 @@ def rllib_throughput(algo_name: str, seconds: float) -> dict[str, float]:
     return {"env_steps_per_s": steps / elapsed, "updates_per_s": trained / BATCH / elapsed}
 
 
-def end_to_end(episodes: int, plain_update_s: float, plain_step_s: float) -> None:
-    """A real PrefVeC_D GridWorld run of ``episodes`` (paper settings), against the plain loop's cost."""
+def end_to_end(episodes: int, plain_update_s: float, plain_step_s: float, storage: str | None = None) -> None:
+    """A real PrefVeC_D GridWorld run of ``episodes`` (paper settings), against the plain loop's cost.
+
+    The trial's results stay in ``storage`` when given (its ``progress.csv`` holds every evaluation
+    round and the curriculum, to compare with another version's run of the same seed).
+    """
     from rllib_prefvec.harness.training import run_training
 
-    with tempfile.TemporaryDirectory() as storage:
+    with (contextlib.nullcontext(storage) if storage else tempfile.TemporaryDirectory()) as storage:
         started = time.monotonic()
         outcome = run_training(env="gridworld", algo="prefvec_d", episodes=episodes, seed=0, storage=storage,
                                progress_interval_s=10**9)
@@ -202,6 +207,8 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=60.0, help="measuring time per algorithm")
     parser.add_argument("--end-to-end", type=int, default=0, metavar="EPISODES",
                         help="also time a PrefVeC_D GridWorld run of this many episodes (0: skip)")
+    parser.add_argument("--storage", default=None, metavar="DIR",
+                        help="keep the end-to-end run's trial folder here (default: a temporary folder)")
     args = parser.parse_args()
     torch.set_num_threads(1)
 
@@ -226,7 +233,7 @@ def main() -> None:
               f"{numbers['env_steps_per_s'] / plain_at_ratio:.1%} of its env steps/s at this ratio)")
     print(f"PrefVeC / RLlib DQN updates/s: {measured['prefvec']['updates_per_s'] / measured['dqn']['updates_per_s']:.2f}x")
     if args.end_to_end:
-        end_to_end(args.end_to_end, 1 / updates, 1 / steps)
+        end_to_end(args.end_to_end, 1 / updates, 1 / steps, args.storage)
 
 
 if __name__ == "__main__":
