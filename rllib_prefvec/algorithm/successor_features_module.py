@@ -151,8 +151,8 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
     def _acting_layers(self, rows: slice) -> List[Tuple[torch.Tensor, torch.Tensor]]:
         """The online layers of ``rows``, kept between acting calls while no parameter moves.
 
-        At batch 1, slicing the stacked parameters again on every step was half the cost of
-        acting (docs/performance.md). The views follow in-place writes (weight syncs and
+        At batch 1, slicing the stacked parameters again on every step doubled an exploring step
+        measured alone (66 µs against 30 µs; docs/performance.md). The views follow in-place writes (weight syncs and
         optimizer steps copy into the parameters), so they are rebuilt only for other rows or
         when a parameter's storage is replaced (``to()``, loading with ``assign=True``).
         """
