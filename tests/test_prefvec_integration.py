@@ -195,12 +195,13 @@ def test_the_published_schedule_waits_for_each_task_and_then_catches_up_at_twice
     assert episodes - 4 <= steps <= episodes  # caught up: one update per episode over the whole run
 
 
-def test_a_switch_and_new_epsilons_without_an_update_still_reach_the_env_runners(two_cpu_ray):
+@pytest.mark.parametrize("num_env_runners", [1, 0])  # 0: the local runner, synced without RLlib's ray.put
+def test_a_switch_and_new_epsilons_without_an_update_still_reach_the_env_runners(two_cpu_ray, num_env_runners):
     # Task 0 trains; task 1's fresh buffer must refill before it can. Meanwhile the switch and the
     # decaying ε change only module buffers, and RLlib's runners skip a weight sync whose sequence
     # number did not grow: without the learner's own bump they would act with task 0's head and ε.
     config = static_gridworld_config(budget=300).training(num_steps_sampled_before_learning_starts=100)
-    config.env_runners(num_env_runners=1, num_cpus_per_env_runner=0.5)
+    config.env_runners(num_env_runners=num_env_runners, num_cpus_per_env_runner=0.5)
     algo = config.build_algo()
     learner = algo.learner_group._learner
     try:
@@ -217,8 +218,14 @@ def test_a_switch_and_new_epsilons_without_an_update_still_reach_the_env_runners
         runners = algo.env_runner_group.foreach_env_runner(
             lambda runner: (int(runner.module.active_task), runner.module.preferences.tolist(),
                             float(runner.module.epsilon)),
-            local_env_runner=False,
+            local_env_runner=num_env_runners == 0,
         )
+        if num_env_runners == 0:  # and the weights themselves, the learner's last update
+            acting = algo.env_runner_group.local_env_runner.module
+            assert acting is not module
+            for name, value in module.state_dict().items():
+                if not name.startswith("_target"):
+                    assert torch.equal(acting.state_dict()[name], value), name
     finally:
         algo.stop()
     assert runners == [expected]

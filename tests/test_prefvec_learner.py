@@ -445,3 +445,60 @@ def test_consecutive_minibatches_are_rllibs_minibatches_and_step_aside_where_rll
     assert consecutive_minibatches(MiniBatchCyclicIterator(batch, minibatch_size=8, num_epochs=2,
                                                            shuffle_batch_per_epoch=False)) is None
     assert consecutive_minibatches(MiniBatchCyclicIterator(batch, minibatch_size=8, shuffle_batch_per_epoch=True)) is None
+
+
+def test_per_call_metrics_equal_rllibs_per_minibatch_logging_and_report_the_last_minibatchs_loss():
+    import types
+
+    from ray.rllib.core.learner.learner import Learner
+    from ray.rllib.utils.metrics import (
+        ALL_MODULES, MODULE_TRAIN_BATCH_SIZE_MEAN, NUM_ENV_STEPS_TRAINED, NUM_ENV_STEPS_TRAINED_LIFETIME,
+        NUM_MODULE_STEPS_TRAINED, NUM_MODULE_STEPS_TRAINED_LIFETIME, WEIGHTS_SEQ_NO,
+    )
+
+    from rllib_prefvec.algorithm.columnar_replay_buffer import ColumnarPrioritizedEpisodeReplayBuffer
+    from rllib_prefvec.algorithm.prefvec_loss import successor_features_td_loss
+    from rllib_prefvec.constants import PRIORITY_MEAN_KEY, SF_LOSS_KEY
+    from rllib_prefvec.gpi import sf_priorities
+
+    config = (
+        PrefVeCConfig().environment(CHAIN_ID).curriculum(mode="none", budget_episodes=30)
+        .training(train_batch_size=16, lr=0.0)  # lr 0: every minibatch sees the same network
+    )
+    config.validate()
+    ours, rllibs = (config.build_learner(env=gym.make(CHAIN_ID)) for _ in range(2))
+    rllibs.set_state(ours.get_state())
+    # RLlib's own per-minibatch logging of the steps trained.
+    rllibs._log_steps_trained_metrics = types.MethodType(Learner._log_steps_trained_metrics, rllibs)
+    rllibs._log_steps_trained_this_call = lambda: None
+    buffer = ColumnarPrioritizedEpisodeReplayBuffer(capacity=1000)
+    buffer.add(list(random_chain_episodes(n=30).episodes))
+    keys = [(DEFAULT_MODULE_ID, NUM_MODULE_STEPS_TRAINED), (DEFAULT_MODULE_ID, NUM_MODULE_STEPS_TRAINED_LIFETIME),
+            (DEFAULT_MODULE_ID, MODULE_TRAIN_BATCH_SIZE_MEAN), (DEFAULT_MODULE_ID, WEIGHTS_SEQ_NO),
+            (ALL_MODULES, NUM_MODULE_STEPS_TRAINED), (ALL_MODULES, NUM_MODULE_STEPS_TRAINED_LIFETIME),
+            (ALL_MODULES, NUM_ENV_STEPS_TRAINED), (ALL_MODULES, NUM_ENV_STEPS_TRAINED_LIFETIME)]
+    for minibatches in (3, 2):  # two calls, so the lifetime sums add up across them
+        columns = buffer.sample_transitions(num_items=16 * minibatches)
+        batch = MultiAgentBatch({DEFAULT_MODULE_ID: SampleBatch(dict(columns))}, env_steps=16 * minibatches)
+        results = [learner.update(batch=batch, minibatch_size=16, num_epochs=1, shuffle_batch_per_epoch=False,
+                                  timesteps={}) for learner in (ours, rllibs)]
+        peeked = [{key: result[key[0]][key[1]].peek() for key in keys} for result in results]
+        assert peeked[0] == peeked[1]
+        assert peeked[0][(DEFAULT_MODULE_ID, NUM_MODULE_STEPS_TRAINED)] == 16 * minibatches
+
+        module = ours.module[DEFAULT_MODULE_ID].unwrapped()
+        last = slice(16 * (minibatches - 1), 16 * minibatches)
+        with torch.no_grad():
+            w = module.preferences[0]
+            loss, td = successor_features_td_loss(
+                module.active_psi(torch.as_tensor(columns[Columns.OBS][last])),
+                torch.as_tensor(columns[Columns.ACTIONS][last]), torch.as_tensor(columns[PHI][last]),
+                module._psi_from(module._target_psi_net, torch.as_tensor(columns[Columns.NEXT_OBS][last]), 0),
+                torch.as_tensor(columns[Columns.TERMINATEDS][last]), w, config.gamma,
+                weights=torch.as_tensor(columns["weights"][last]), td_loss=config.td_loss,
+                reduction=config.loss_reduction,
+            )
+        reported = results[0][DEFAULT_MODULE_ID]
+        assert float(reported[SF_LOSS_KEY].peek()) == pytest.approx(float(loss), rel=1e-6)
+        expected_mean = (sf_priorities(td, w) + config.priority_epsilon).mean()
+        assert float(reported[PRIORITY_MEAN_KEY].peek()) == pytest.approx(float(expected_mean), rel=1e-6)

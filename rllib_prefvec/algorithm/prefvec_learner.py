@@ -12,7 +12,7 @@ number has not grown and would keep acting with the old head, w and ε.
 
 from __future__ import annotations
 
-from typing import Any, Callable, Dict, Iterator, Optional, Sequence
+from typing import Any, Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
 import torch
@@ -32,7 +32,17 @@ from ray.rllib.core.rl_module.apis import TargetNetworkAPI
 from ray.rllib.policy.sample_batch import MultiAgentBatch
 from ray.rllib.utils.annotations import override
 from ray.rllib.utils.minibatch_utils import MiniBatchCyclicIterator
-from ray.rllib.utils.metrics import NUM_TARGET_UPDATES, TD_ERROR_KEY
+from ray.rllib.utils.metrics import (
+    ALL_MODULES,
+    MODULE_TRAIN_BATCH_SIZE_MEAN,
+    NUM_ENV_STEPS_TRAINED,
+    NUM_ENV_STEPS_TRAINED_LIFETIME,
+    NUM_MODULE_STEPS_TRAINED,
+    NUM_MODULE_STEPS_TRAINED_LIFETIME,
+    NUM_TARGET_UPDATES,
+    TD_ERROR_KEY,
+    WEIGHTS_SEQ_NO,
+)
 from ray.rllib.utils.torch_utils import clip_gradients
 from ray.rllib.utils.typing import ModuleID
 
@@ -104,6 +114,9 @@ class PrefVeCTorchLearner(TorchLearner):
         )
         self._gradient_steps = 0
         self._gradient_steps_at_last_sync = 0
+        self._last_minibatch_metrics: Dict[ModuleID, Tuple[torch.Tensor, torch.Tensor]] = {}
+        self._steps_trained_this_call: Dict[ModuleID, List[int]] = {}
+        self._env_steps_trained_this_call = 0
 
     @override(Learner)
     def _create_iterator_if_necessary(self, **kwargs):
@@ -132,9 +145,9 @@ class PrefVeCTorchLearner(TorchLearner):
         priorities = sf_priorities(td, w, mode=config.priority) + config.priority_epsilon
         # RLlib's replay-buffer update reads the priorities from where DQN logs its TD errors.
         self.metrics.log_value(key=(module_id, TD_ERROR_KEY), value=priorities, reduce="item_series")
-        self.metrics.log_dict(
-            {SF_LOSS_KEY: loss, PRIORITY_MEAN_KEY: priorities.mean()}, key=module_id, window=1
-        )
+        # Reported with window 1, so only the call's last minibatch shows: logged once per call,
+        # as RLlib logs its total loss (see after_gradient_based_update).
+        self._last_minibatch_metrics[module_id] = (loss.detach(), priorities)
         return loss
 
     @staticmethod
@@ -203,6 +216,46 @@ class PrefVeCTorchLearner(TorchLearner):
             return None
 
         return clip
+
+    # Per-call metrics. RLlib logs eight steps-trained metrics after every minibatch (~0.1 ms, 3 %
+    # of an update here); the same totals are logged once per `update()` call instead.
+    @override(Learner)
+    def _log_steps_trained_metrics(self, batch: MultiAgentBatch) -> None:
+        for module_id, module_batch in batch.policy_batches.items():
+            self._steps_trained_this_call.setdefault(module_id, []).append(len(module_batch))
+        self._env_steps_trained_this_call += batch.env_steps()
+
+    @override(TorchLearner)
+    def after_gradient_based_update(self, *, timesteps: Dict[str, Any]) -> None:
+        super().after_gradient_based_update(timesteps=timesteps)
+        for module_id, (loss, priorities) in self._last_minibatch_metrics.items():
+            self.metrics.log_dict({SF_LOSS_KEY: loss, PRIORITY_MEAN_KEY: priorities.mean()}, key=module_id, window=1)
+        self._last_minibatch_metrics.clear()
+        self._log_steps_trained_this_call()
+
+    def _log_steps_trained_this_call(self) -> None:
+        """RLlib's ``Learner._log_steps_trained_metrics`` for all of this call's minibatches at once."""
+        all_modules = 0
+        for module_id, sizes in self._steps_trained_this_call.items():
+            trained = sum(sizes)
+            all_modules += trained
+            self.metrics.log_value((module_id, WEIGHTS_SEQ_NO), self._weights_seq_no, window=1)
+            # Every minibatch of a call has the same size, so one value gives the same mean.
+            self.metrics.log_value((module_id, MODULE_TRAIN_BATCH_SIZE_MEAN), trained / len(sizes), reduce="mean")
+            self.metrics.log_value((module_id, NUM_MODULE_STEPS_TRAINED), trained, reduce="sum")
+            self.metrics.log_value((module_id, NUM_MODULE_STEPS_TRAINED_LIFETIME), trained, reduce="lifetime_sum",
+                                   with_throughput=True)
+        if self._steps_trained_this_call:
+            self.metrics.log_value((ALL_MODULES, NUM_MODULE_STEPS_TRAINED), all_modules, reduce="sum",
+                                   with_throughput=True)
+            self.metrics.log_value((ALL_MODULES, NUM_MODULE_STEPS_TRAINED_LIFETIME), all_modules,
+                                   reduce="lifetime_sum", with_throughput=True)
+            self.metrics.log_value((ALL_MODULES, NUM_ENV_STEPS_TRAINED), self._env_steps_trained_this_call,
+                                   reduce="sum", with_throughput=True)
+            self.metrics.log_value((ALL_MODULES, NUM_ENV_STEPS_TRAINED_LIFETIME), self._env_steps_trained_this_call,
+                                   reduce="lifetime_sum", with_throughput=True)
+        self._steps_trained_this_call.clear()
+        self._env_steps_trained_this_call = 0
 
     def sync_target_networks(self) -> None:
         """Copy every online network into its target (tau = 1)."""
