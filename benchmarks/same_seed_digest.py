@@ -4,7 +4,9 @@ Run it on two checkouts (the code before and after a speed change, each from its
 started together) to show the change does not change what is learnt: the digests must be equal.
 It also prints the wall time at every 10th iteration, so the same run gives the speed-up.
 
-    .venv/bin/python benchmarks/same_seed_digest.py [--iterations 40] [--seed 0]
+    .venv/bin/python benchmarks/same_seed_digest.py [--iterations 40] [--seed 0] [--set adam_fused=false]
+
+``--set NAME=VALUE`` (JSON value) goes to PrefVeC's ``.training()``, as in ``gridworld_reproduce.py``.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import time
 import ray
 import torch
 
+from gridworld_reproduce import parse_settings
 from rllib_prefvec.harness.registry import get_env
 from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
 
@@ -24,11 +27,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--iterations", type=int, default=40, help="train() calls (40: ~2,000 episodes)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                        help="a PrefVeC training setting, e.g. adam_fused=false (repeatable)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     ray.init(num_cpus=2, include_dashboard=False)
     settings = TrialSettings(env=get_env("gridworld"), episodes=20_000, seed=args.seed)
-    algo = build_algorithm_config("prefvec_d", settings).build_algo()
+    algo = build_algorithm_config("prefvec_d", settings).training(**parse_settings(args.set)).build_algo()
     try:
         started, times = time.monotonic(), []
         for _ in range(args.iterations):

@@ -7,9 +7,10 @@ gradient updates per sampled env step (``baselines.rllib_baselines.paper_updates
 Each is measured after learning has started.
 
 - the plain loop (the limit): PrefVeC's default SF update (one MLP per feature, squared TD error
-  summed over the batch, AMSGrad, gradients clamped to [-1, 1]) on one task's networks, as a loop
-  with separate networks per task pays it, on tensors already in memory; and ε-greedy GridWorld
-  steps with a batch-1 forward;
+  summed over the batch, AMSGrad with torch's fused kernel, gradients clamped to [-1, 1]) on one
+  task's networks, as a loop with separate networks per task pays it, on tensors already in
+  memory; and ε-greedy GridWorld steps with a batch-1 forward. The same loop with torch's default
+  per-tensor Adam (what the published code runs) is printed too;
 - PrefVeC (6 heads, the first active, as in a real run) with its columnar prioritized sampler, and
   with RLlib's episode path (``PrioritizedEpisodeReplayBuffer`` + the learner connector);
 - RLlib DQN with the baseline's settings (``baselines/rllib_baselines.py``);
@@ -58,14 +59,16 @@ def make_module(num_tasks: int, network: str = "per_feature") -> SuccessorFeatur
     return module
 
 
-def plain_loop_updates_per_s(seconds: float) -> float:
+def plain_loop_updates_per_s(seconds: float, fused: bool = True) -> float:
     """PrefVeC's default SF update in a plain PyTorch loop, data already in tensors.
 
     One task's networks only, with torch's Adam over them: what a loop with separate networks per
-    task (the published code) pays per update, whatever the number of tasks.
+    task (the published code) pays per update, whatever the number of tasks. ``fused``: torch's
+    fused Adam kernel, as PrefVeC's default (``adam_fused``); False: torch's default per-tensor
+    Adam, as the published code runs it.
     """
     module = make_module(num_tasks=1)
-    optimizer = torch.optim.Adam(module.psi_net.parameters(), lr=1e-3, amsgrad=True)
+    optimizer = torch.optim.Adam(module.psi_net.parameters(), lr=1e-3, amsgrad=True, fused=fused)
     obs_dim = module.observation_space.shape[0]
     obs, next_obs = torch.rand(BATCH, obs_dim), torch.rand(BATCH, obs_dim)
     actions, phi = torch.randint(module.action_space.n, (BATCH,)), torch.rand(BATCH, len(W_TARGET))
@@ -146,7 +149,8 @@ def rllib_throughput(algo_name: str, seconds: float) -> dict[str, float]:
     return {"env_steps_per_s": steps / elapsed, "updates_per_s": trained / BATCH / elapsed}
 
 
-def end_to_end(episodes: int, plain_update_s: float, plain_step_s: float, storage: str | None = None) -> None:
+def end_to_end(episodes: int, plain_update_s: float, plain_step_s: float, storage: str | None = None,
+               plain_update_unfused_s: float | None = None) -> None:
     """A real PrefVeC_D GridWorld run of ``episodes`` (paper settings), against the plain loop's cost.
 
     The trial's results stay in ``storage`` when given (its ``progress.csv`` holds every evaluation
@@ -170,6 +174,9 @@ def end_to_end(episodes: int, plain_update_s: float, plain_step_s: float, storag
     print(f"end to end, PrefVeC_D, {result['episodes_total']} episodes: {wall:.0f} s wall "
           f"({result['episodes_total'] / wall:.2f} episodes/s), {steps} env steps, {updates:.0f} updates; "
           f"a plain loop needs {plain:.0f} s for those = {plain / wall:.0%} of the wall time")
+    if plain_update_unfused_s is not None:
+        unfused = steps * plain_step_s + updates * plain_update_unfused_s
+        print(f"  with torch's default per-tensor Adam in the plain loop: {unfused:.0f} s = {unfused / wall:.0%}")
 
 
 def gpi_forward_ms(num_tasks: int, batch: int = 32, repeats: int = 400, blocks: int = 5,
@@ -213,11 +220,13 @@ def main() -> None:
     torch.set_num_threads(1)
 
     updates = plain_loop_updates_per_s(min(args.seconds, 20.0))
+    updates_unfused = plain_loop_updates_per_s(min(args.seconds, 20.0), fused=False)
     steps = plain_loop_env_steps_per_s(min(args.seconds, 20.0))
     print(f"replay ratio of every RLlib column: {REPLAY_RATIO} updates per env step, batch {BATCH}, 0 env runners")
     plain_at_ratio = 1 / (1 / steps + REPLAY_RATIO / updates)  # env steps/s, each with its updates
-    print(f"plain loop: {updates:.0f} updates/s, {steps:.0f} ε-greedy env steps/s; at the replay ratio "
-          f"{plain_at_ratio:.0f} env steps/s")
+    print(f"plain loop (fused Adam, PrefVeC's default): {updates:.0f} updates/s, {steps:.0f} ε-greedy env steps/s; "
+          f"at the replay ratio {plain_at_ratio:.0f} env steps/s")
+    print(f"plain loop with torch's default per-tensor Adam (the published code's): {updates_unfused:.0f} updates/s")
     for network in ("per_feature", "shared"):  # K·d stacked MLPs, or K with A·d outputs
         for batch in (1, 32):  # 1: an env runner acting; 32: a batch of states
             times = {k: gpi_forward_ms(k, batch=batch, network=network) for k in (1, 2, 4, 8)}
@@ -230,10 +239,11 @@ def main() -> None:
         ratio = numbers["updates_per_s"] / numbers["env_steps_per_s"]
         print(f"RLlib {name}: {numbers['env_steps_per_s']:.1f} env steps/s, {numbers['updates_per_s']:.1f} updates/s "
               f"(measured ratio {ratio:.2f}; {numbers['updates_per_s'] / updates:.1%} of the plain loop's updates/s, "
-              f"{numbers['env_steps_per_s'] / plain_at_ratio:.1%} of its env steps/s at this ratio)")
+              f"{numbers['env_steps_per_s'] / plain_at_ratio:.1%} of its env steps/s at this ratio; "
+              f"{numbers['updates_per_s'] / updates_unfused:.1%} of the per-tensor-Adam loop's updates/s)")
     print(f"PrefVeC / RLlib DQN updates/s: {measured['prefvec']['updates_per_s'] / measured['dqn']['updates_per_s']:.2f}x")
     if args.end_to_end:
-        end_to_end(args.end_to_end, 1 / updates, 1 / steps, args.storage)
+        end_to_end(args.end_to_end, 1 / updates, 1 / steps, args.storage, plain_update_unfused_s=1 / updates_unfused)
 
 
 if __name__ == "__main__":

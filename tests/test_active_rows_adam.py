@@ -13,10 +13,10 @@ def stacked_parameters(seed=0):
     return [torch.nn.Parameter(torch.rand(shape, generator=generator)) for shape in SHAPES]
 
 
-def step_both(amsgrad, rows, steps=30):
+def step_both(amsgrad, rows, steps=30, fused=False):
     full, sliced = stacked_parameters(), stacked_parameters()
-    reference = torch.optim.Adam(full, lr=1e-3, amsgrad=amsgrad)
-    ours = ActiveRowsAdam(sliced, active_rows=lambda: rows, lr=1e-3, amsgrad=amsgrad)
+    reference = torch.optim.Adam(full, lr=1e-3, amsgrad=amsgrad, fused=fused)
+    ours = ActiveRowsAdam(sliced, active_rows=lambda: rows, lr=1e-3, amsgrad=amsgrad, fused=fused)
     generator = torch.Generator().manual_seed(1)
     for _ in range(steps):
         for a, b in zip(full, sliced):
@@ -60,3 +60,21 @@ def test_refuses_settings_it_does_not_implement():
         p.grad = torch.zeros_like(p)
     with pytest.raises(ValueError, match="weight decay"):
         optimizer.step()
+
+
+@pytest.mark.parametrize("amsgrad", [True, False])
+def test_the_fused_kernel_steps_like_torchs_fused_adam_up_to_rounding_and_leaves_other_rows_alone(amsgrad):
+    # The fused kernel vectorises a row slice differently from the whole tensor, so the two agree
+    # to rounding, not bit for bit; both also agree with the per-tensor loop to rounding.
+    full, sliced, reference, ours = step_both(amsgrad, rows=slice(2, 4), fused=True)
+    loop = step_both(amsgrad, rows=slice(2, 4))[1]
+    initial = stacked_parameters()
+    for a, b, c, start in zip(full, sliced, loop, initial):
+        torch.testing.assert_close(b, a, rtol=1e-6, atol=1e-7)
+        torch.testing.assert_close(b, c, rtol=1e-6, atol=1e-7)
+        assert (b[2:4] - start[2:4]).abs().max() > 1e-3  # moved: 30 steps of lr 1e-3
+        assert torch.equal(b[:2], start[:2]) and torch.equal(b[4:], start[4:])
+    for a, b in zip(full, sliced):
+        assert reference.state[a].keys() == ours.state[b].keys()
+        for key in reference.state[a]:
+            torch.testing.assert_close(ours.state[b][key], reference.state[a][key], rtol=1e-5, atol=1e-9)

@@ -287,14 +287,16 @@ def test_time_limits_bootstrap_unless_configured_as_terminal():
     assert PrefVeCConfig().truncation_is_terminal is False
 
 
-def test_the_optimizer_is_adam_with_amsgrad_unless_configured_off():
-    for amsgrad in (True, False):
+def test_the_optimizer_is_fused_adam_with_amsgrad_unless_configured_off():
+    assert (PrefVeCConfig().adam_amsgrad, PrefVeCConfig().adam_fused) == (True, True)
+    for amsgrad, fused in ((True, True), (False, True), (True, False)):
         config = PrefVeCConfig().environment(CHAIN_ID).curriculum(mode="none", budget_episodes=30)
-        config.training(adam_amsgrad=amsgrad)
+        config.training(adam_amsgrad=amsgrad, adam_fused=fused)
         config.validate()
         learner = config.build_learner(env=gym.make(CHAIN_ID))
         (optimizer,) = learner._named_optimizers.values()
-        assert isinstance(optimizer, torch.optim.Adam) and optimizer.param_groups[0]["amsgrad"] is amsgrad
+        assert isinstance(optimizer, torch.optim.Adam)
+        assert (optimizer.param_groups[0]["amsgrad"], optimizer.param_groups[0]["fused"]) == (amsgrad, fused)
 
 
 def test_batch_max_importance_weights_keep_the_ratios_and_peak_at_one_per_minibatch():

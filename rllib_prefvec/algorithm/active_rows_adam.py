@@ -8,6 +8,11 @@ a row exactly as it is (its update is 0 / (0 + eps) = 0), so stepping the full t
 Adam kernel (``torch.optim.adam.adam``) views of the active rows instead: the same arithmetic on
 the same elements, bit for bit, at 1/K of the cost. Its state has ``torch.optim.Adam``'s layout,
 full-size, so a checkpoint's optimizer state reads the same either way.
+
+With ``fused=True`` the rows go through torch's fused kernel (``torch.optim.Adam(fused=True)``,
+one kernel per parameter) instead of its per-tensor loop of ~15 small ops per parameter: on
+GridWorld's network the optimizer step took 0.23 ms instead of 0.63 ms in a real run. The result
+equals the loop's up to float rounding (about one ulp per step), not bit for bit.
 """
 
 from __future__ import annotations
@@ -26,11 +31,12 @@ class ActiveRowsAdam(torch.optim.Adam):
         active_rows: returns the rows that currently train (the active task's heads).
         lr: learning rate; the published code's 1e-3.
         amsgrad: AMSGrad's running maximum of the second moment; the published code uses it.
+        fused: torch's fused Adam kernel; False: its per-tensor loop, the published code's Adam bit for bit.
     """
 
     def __init__(self, params: Iterable[torch.Tensor], active_rows: Callable[[], slice], lr: float = 1e-3,
-                 amsgrad: bool = True):
-        super().__init__(params, lr=lr, amsgrad=amsgrad, foreach=False)
+                 amsgrad: bool = True, fused: bool = False):
+        super().__init__(params, lr=lr, amsgrad=amsgrad, foreach=False, fused=fused)
         self.active_rows = active_rows
 
     @torch.no_grad()
@@ -49,7 +55,8 @@ class ActiveRowsAdam(torch.optim.Adam):
                     continue
                 state = self.state[param]
                 if not state:  # torch.optim.Adam's lazy initialisation, full-size
-                    state["step"] = torch.tensor(0.0)
+                    # the fused kernel reads the step count on the parameter's device
+                    state["step"] = torch.zeros((), device=param.device) if group["fused"] else torch.tensor(0.0)
                     state["exp_avg"] = torch.zeros_like(param, memory_format=torch.preserve_format)
                     state["exp_avg_sq"] = torch.zeros_like(param, memory_format=torch.preserve_format)
                     if group["amsgrad"]:
@@ -62,7 +69,7 @@ class ActiveRowsAdam(torch.optim.Adam):
                     max_exp_avg_sqs.append(state["max_exp_avg_sq"][rows])
                 steps.append(state["step"])
             beta1, beta2 = group["betas"]
-            adam(params, grads, exp_avgs, exp_avg_sqs, max_exp_avg_sqs, steps, foreach=False,
+            adam(params, grads, exp_avgs, exp_avg_sqs, max_exp_avg_sqs, steps, foreach=False, fused=group["fused"],
                  amsgrad=group["amsgrad"], beta1=beta1, beta2=beta2, lr=group["lr"], weight_decay=0.0,
                  eps=group["eps"], maximize=False)
         return None

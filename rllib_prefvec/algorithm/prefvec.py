@@ -123,6 +123,7 @@ class PrefVeCConfig(DQNConfig):
         self.td_loss = "squared"
         self.loss_reduction = "sum"
         self.adam_amsgrad = True
+        self.adam_fused = True
         self.priority_epsilon = 0.01
         self.is_weight_normalization = "batch_max"
         self.truncation_is_terminal = False
@@ -215,6 +216,7 @@ class PrefVeCConfig(DQNConfig):
         td_loss: str = NotProvided,
         loss_reduction: str = NotProvided,
         adam_amsgrad: bool = NotProvided,
+        adam_fused: bool = NotProvided,
         priority_epsilon: float = NotProvided,
         is_weight_normalization: str = NotProvided,
         truncation_is_terminal: bool = NotProvided,
@@ -242,6 +244,8 @@ class PrefVeCConfig(DQNConfig):
             td_loss: per-feature loss, ``"squared"`` (δ², published), ``"mse"`` (½δ²) or ``"huber"``.
             loss_reduction: over the batch, ``"sum"`` (published) or ``"mean"``.
             adam_amsgrad: Adam with AMSGrad (published: True).
+            adam_fused: torch's fused Adam kernel, ~3x faster on CPU and equal to the per-tensor
+                loop up to float rounding; False: the published code's Adam, bit for bit.
             priority_epsilon: added to every replay priority before the exponent α (published: 0.01).
             is_weight_normalization: importance weights divided by the minibatch's largest
                 (``"batch_max"``, published) or by the largest possible (``"buffer_min"``, RLlib's).
@@ -273,6 +277,7 @@ class PrefVeCConfig(DQNConfig):
             td_loss=td_loss,
             loss_reduction=loss_reduction,
             adam_amsgrad=adam_amsgrad,
+            adam_fused=adam_fused,
             priority_epsilon=priority_epsilon,
             is_weight_normalization=is_weight_normalization,
             truncation_is_terminal=truncation_is_terminal,

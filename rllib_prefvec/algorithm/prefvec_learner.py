@@ -160,10 +160,12 @@ class PrefVeCTorchLearner(TorchLearner):
 
     @override(TorchLearner)
     def configure_optimizers_for_module(self, module_id: ModuleID, config=None) -> None:
-        """Adam, with AMSGrad if ``config.adam_amsgrad`` (the published code's optimizer), on the active task's rows."""
+        """Adam on the active task's rows: AMSGrad if ``config.adam_amsgrad`` (the published code's
+        optimizer), torch's fused kernel if ``config.adam_fused``."""
         params = self.get_parameters(self.module[module_id])
         module = self.module[module_id].unwrapped()
-        optimizer = ActiveRowsAdam(params, active_rows=module.active_rows, amsgrad=bool(config.adam_amsgrad))
+        optimizer = ActiveRowsAdam(params, active_rows=module.active_rows, amsgrad=bool(config.adam_amsgrad),
+                                   fused=bool(config.adam_fused))
         self.register_optimizer(module_id=module_id, optimizer=optimizer, params=params, lr_or_lr_schedule=config.lr)
 
     @override(TorchLearner)
