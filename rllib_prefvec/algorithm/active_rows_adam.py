@@ -11,8 +11,9 @@ full-size, so a checkpoint's optimizer state reads the same either way.
 
 With ``fused=True`` the rows go through torch's fused kernel (``torch.optim.Adam(fused=True)``,
 one kernel per parameter) instead of its per-tensor loop of ~15 small ops per parameter: on
-GridWorld's network the optimizer step took 0.23 ms instead of 0.63 ms in a real run. The result
-equals the loop's up to float rounding (about one ulp per step), not bit for bit.
+GridWorld's network the optimizer step took 0.23 ms instead of 0.63 ms in the training loop of
+``benchmarks/throughput.py`` (docs/performance.md). The result equals the loop's up to float
+rounding (about one ulp per step), not bit for bit.
 """
 
 from __future__ import annotations
