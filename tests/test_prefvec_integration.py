@@ -2,6 +2,7 @@
 
 import json
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -147,12 +148,18 @@ def test_the_learning_warm_up_counts_all_tasks_so_short_tasks_still_train(two_cp
         module = learner_module(algo)
         initial = [p.detach().clone() for p in module.task_parameters(0)]
         largest_task_buffer = 0
-        while algo.metrics.peek(("env_runners", "num_env_steps_sampled_lifetime"), default=0) < 300:
-            algo.training_step()
-            largest_task_buffer = max(largest_task_buffer, algo.local_replay_buffer.get_num_timesteps())
-            if algo.metrics.peek(("env_runners", "num_env_steps_sampled_lifetime"), default=0) < 150:
-                assert all(torch.equal(a, p) for a, p in zip(initial, module.task_parameters(0)))
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            while algo.metrics.peek(("env_runners", "num_env_steps_sampled_lifetime"), default=0) < 300:
+                algo.training_step()
+                largest_task_buffer = max(largest_task_buffer, algo.local_replay_buffer.get_num_timesteps())
+                if algo.metrics.peek(("env_runners", "num_env_steps_sampled_lifetime"), default=0) < 150:
+                    assert all(torch.equal(a, p) for a, p in zip(initial, module.task_parameters(0)))
         assert algo.curriculum_state()["task"] == 2 and largest_task_buffer < 150
+        # Task 0 ended untrained, and the run says so once; task 1 trained, so its end is quiet.
+        untrained = [str(w.message) for w in caught if "without a gradient update" in str(w.message)]
+        assert len(untrained) == 1 and untrained[0].startswith("PrefVeC task 0 ended at ")
+        assert "num_steps_sampled_before_learning_starts=150" in untrained[0]
         heads = [[p.detach().clone() for p in module.task_parameters(k)] for k in range(3)]
     finally:
         algo.stop()

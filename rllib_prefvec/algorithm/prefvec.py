@@ -481,7 +481,8 @@ class PrefVeC(DQN):
             after_target=self.config.after_target,
         )
         # The replay-ratio bookkeeping of training_step.
-        self._counters = {"episodes_seen": 0, "env_steps_seen": 0, "update_credit": 0.0, "catch_up_allowance": 0.0}
+        self._counters = {"episodes_seen": 0, "env_steps_seen": 0, "update_credit": 0.0, "catch_up_allowance": 0.0,
+                          "updates_in_task": 0}
         # Per iteration: how many sampled training transitions had each reward feature non-zero.
         self._sampled_phi_nonzero = np.zeros(len(self.config.env_contract()["feature_names"]))
         self._sampled_transitions = 0
@@ -536,6 +537,7 @@ class PrefVeC(DQN):
             while to_do > 0:
                 num_updates = min(to_do, config.updates_per_learner_call)
                 self._learn(num_updates, env_steps)
+                counters["updates_in_task"] += num_updates
                 to_do -= num_updates
 
         if self.schedule.due(episodes_total):
@@ -606,6 +608,9 @@ class PrefVeC(DQN):
     # Curriculum.
     def _switch_task(self, episodes_total: int) -> None:
         """Start the next task: its w, head copied from the finished one, fresh optimizer, ε, buffer."""
+        if self._counters["updates_in_task"] == 0:
+            self._warn_untrained_task(episodes_total)
+        self._counters["updates_in_task"] = 0
         if self.config.curriculum_state_sampling == "prioritized" and isinstance(
             self.local_replay_buffer, ColumnarPrioritizedEpisodeReplayBuffer
         ):
@@ -622,6 +627,20 @@ class PrefVeC(DQN):
         self._on_learners(lambda learner, t=task, w=w_list: learner.switch_task(t, w))
         # A fresh buffer: the new task's transitions only (RLlib's buffer has no clear()).
         self.local_replay_buffer = self._new_replay_buffer()
+
+    def _warn_untrained_task(self, episodes_total: int) -> None:
+        """A task that ends without a single update leaves its head as it was copied: say why."""
+        config = self.config
+        where = ("in each task's own buffer (learning_starts_per_task=True, the published code's rule)"
+                 if config.learning_starts_per_task else "over the run, and a train batch in the task's buffer")
+        warnings.warn(
+            f"PrefVeC task {self.schedule.task} ended at {episodes_total} episodes without a gradient update: "
+            f"its replay buffer held {self.local_replay_buffer.get_num_timesteps()} transitions, and learning waits "
+            f"for more than num_steps_sampled_before_learning_starts={config.num_steps_sampled_before_learning_starts} "
+            f"{where}. Each task gets budget_episodes / {self.schedule.num_tasks} episodes: give the run a larger "
+            "budget, or fewer tasks, or .training(learning_starts_per_task=False)",
+            stacklevel=1,
+        )
 
     def _new_replay_buffer(self):
         """An empty replay buffer whose sampling is seeded from the algorithm's seed.
