@@ -631,14 +631,19 @@ class PrefVeC(DQN):
     def _warn_untrained_task(self, episodes_total: int) -> None:
         """A task that ends without a single update leaves its head as it was copied: say why."""
         config = self.config
-        where = ("in each task's own buffer (learning_starts_per_task=True, the published code's rule)"
-                 if config.learning_starts_per_task else "over the run, and a train batch in the task's buffer")
+        start = config.num_steps_sampled_before_learning_starts
+        if config.learning_starts_per_task:
+            waits = (f"more than num_steps_sampled_before_learning_starts={start} transitions in each task's own "
+                     "buffer (learning_starts_per_task=True, the published code's rule)")
+        else:
+            waits = (f"num_steps_sampled_before_learning_starts={start} env steps over the run and a train batch "
+                     f"({config.train_batch_size}) in the task's buffer")
         warnings.warn(
             f"PrefVeC task {self.schedule.task} ended at {episodes_total} episodes without a gradient update: "
             f"its replay buffer held {self.local_replay_buffer.get_num_timesteps()} transitions, and learning waits "
-            f"for more than num_steps_sampled_before_learning_starts={config.num_steps_sampled_before_learning_starts} "
-            f"{where}. Each task gets budget_episodes / {self.schedule.num_tasks} episodes: give the run a larger "
-            "budget, or fewer tasks, or .training(learning_starts_per_task=False)",
+            f"for {waits}. Each task gets budget_episodes / {self.schedule.num_tasks} episodes: give the run a "
+            "larger budget or fewer tasks"
+            + (", or .training(learning_starts_per_task=False)" if config.learning_starts_per_task else ""),
             stacklevel=1,
         )
 
