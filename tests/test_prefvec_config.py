@@ -96,6 +96,9 @@ def test_bad_curricula_are_rejected_with_a_fix(curriculum, message):
         ({"td_loss": "l1"}, r"td_loss=...\) must be one of"),
         ({"is_weight_normalization": "none"}, r"is_weight_normalization=...\) must be one of"),
         ({"priority_epsilon": -0.1}, r"priority_epsilon=...\) must be a number >= 0"),
+        ({"adam_fused": "false"}, r"adam_fused=...\) must be True or False; got 'false'"),
+        ({"adam_amsgrad": 0}, r"adam_amsgrad=...\) must be True or False; got 0"),
+        ({"learning_starts_per_task": None}, r"learning_starts_per_task=...\) must be True or False"),
     ],
 )
 def test_bad_training_settings_are_rejected_with_a_fix(training, message):

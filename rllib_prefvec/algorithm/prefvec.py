@@ -392,6 +392,11 @@ class PrefVeCConfig(DQNConfig):
             fail(f"training(updates_per_env_step=...) must be > 0 or None; got {self.updates_per_env_step!r}")
         if not (isinstance(self.updates_per_learner_call, int) and self.updates_per_learner_call >= 1):
             fail(f"training(updates_per_learner_call=...) must be an integer >= 1; got {self.updates_per_learner_call!r}")
+        for name in ("adam_amsgrad", "adam_fused", "truncation_is_terminal", "learning_starts_per_task",
+                     "catch_up_updates"):
+            value = getattr(self, name)
+            if not isinstance(value, (bool, np.bool_)):  # a string such as "false" would read as True
+                fail(f"training({name}=...) must be True or False; got {value!r}")
         start, end, fraction = self.exploration_epsilon
         if not (0 <= end <= 1 and 0 <= start <= 1 and 0 < fraction <= 1):
             fail("training(exploration_epsilon=(start, end, fraction)) needs ε in [0, 1], fraction in (0, 1]")
