@@ -10,10 +10,11 @@ the same elements, bit for bit, at 1/K of the cost. Its state has ``torch.optim.
 full-size, so a checkpoint's optimizer state reads the same either way.
 
 With ``fused=True`` the rows go through torch's fused kernel (``torch.optim.Adam(fused=True)``,
-one kernel per parameter) instead of its per-tensor loop of ~15 small ops per parameter: on
-GridWorld's network the optimizer step took 0.23 ms instead of 0.63 ms in the training loop of
-``benchmarks/throughput.py`` (docs/performance.md). The result equals the loop's up to float
-rounding (about one ulp per step), not bit for bit.
+one kernel per parameter) instead of its per-tensor loop of about ten small ops per parameter
+(step count, lerp, mul, addcmul, maximum, sqrt, div, add, addcdiv): on GridWorld's network the
+optimizer step took 0.23 ms instead of 0.63 ms in the training loop of ``benchmarks/throughput.py``
+(docs/performance.md). The result equals the loop's up to float rounding, not bit for bit: after
+50 AMSGrad steps on GridWorld's layer shapes the parameters differed by at most 1.2e-7.
 """
 
 from __future__ import annotations
