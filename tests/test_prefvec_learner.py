@@ -1,5 +1,7 @@
 """PrefVeC's learner: phi alignment through RLlib's replay buffer, frozen heads, task switches."""
 
+import functools
+
 import gymnasium as gym
 import pytest
 import numpy as np
@@ -9,6 +11,7 @@ from ray.rllib.connectors.learner.add_next_observations_from_episodes_to_train_b
 )
 from ray.rllib.core import DEFAULT_MODULE_ID
 from ray.rllib.core.columns import Columns
+from ray.rllib.core.learner.torch.torch_learner import TorchLearner
 from ray.rllib.env.single_agent_episode import SingleAgentEpisode
 from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
 from ray.rllib.utils.minibatch_utils import MiniBatchCyclicIterator
@@ -408,6 +411,40 @@ def test_the_single_finiteness_check_steps_exactly_as_rllibs_per_tensor_check_an
     assert not ours._all_finite(grads)
     ours.apply_gradients(grads)
     assert all(torch.isfinite(p).all() for p in module.psi_net.parameters())
+
+
+def test_backward_into_the_active_rows_gives_rllibs_gradients_of_the_sliced_parameters_across_a_switch():
+    buffer = random_chain_episodes()
+    batches = [buffer.sample(num_items=16, n_step=1, include_infos=True) for _ in range(6)]
+    ours, rllibs = build_learner(), build_learner()
+    rllibs.set_state(ours.get_state())
+    # RLlib's own path: a forward through slices of the stacked parameters, RLlib's backward.
+    sliced = rllibs.module[DEFAULT_MODULE_ID].unwrapped().psi_net
+    sliced.leaf_rows = lambda heads: {parameter: parameter[heads] for parameter in sliced.parameters()}
+    rllibs.compute_gradients = functools.partial(TorchLearner.compute_gradients, rllibs)
+    gradients = {}
+    for name, learner in (("ours", ours), ("rllibs", rllibs)):
+        compute = learner.compute_gradients
+
+        def recording(loss_per_module, compute=compute, name=name, **kwargs):
+            gradients[name] = {ref: None if g is None else g.clone() for ref, g in compute(loss_per_module).items()}
+            return gradients[name]
+
+        learner.compute_gradients = recording
+    for task, preference in ((0, None), (1, [-0.5, 1.0])):
+        for learner in (ours, rllibs):
+            if preference is not None:
+                learner.switch_task(task, preference)
+            for episodes in batches:
+                learner.update(episodes=episodes, timesteps={"num_env_steps_sampled_lifetime": 0})
+        # After the switch the finished task's rows must be zero again, as slicing gives them.
+        # (Parameter references are the parameters themselves; both learners list them in one order.)
+        assert len(gradients["ours"]) == len(gradients["rllibs"])
+        for grad, reference in zip(gradients["ours"].values(), gradients["rllibs"].values()):
+            assert (grad is None) == (reference is None)
+            assert grad is None or torch.equal(grad, reference)
+        assert any(grad is not None and grad.abs().sum() > 0 for grad in gradients["ours"].values())
+    assert all(torch.equal(a, b) for a, b in zip(head_parameters(ours, 1), head_parameters(rllibs, 1)))
 
 
 def test_clipping_by_value_on_the_active_rows_steps_exactly_as_rllibs_clip_of_the_whole_tensors():

@@ -169,6 +169,34 @@ class PrefVeCTorchLearner(TorchLearner):
         self.register_optimizer(module_id=module_id, optimizer=optimizer, params=params, lr_or_lr_schedule=config.lr)
 
     @override(TorchLearner)
+    def compute_gradients(self, loss_per_module: Dict[ModuleID, torch.Tensor], **kwargs) -> Dict[Any, Any]:
+        """RLlib's ``compute_gradients``, with backward into the active task's rows only.
+
+        The module's training forward reads the active rows through leaves of their own
+        (``SuccessorFeaturesTorchModule.trained_rows``), so backward writes their gradients and no
+        zero-filled gradient of every parameter's full size (six heads: ~1 MB set to zero and
+        allocated anew on every update). Each row gradient is copied into a ``.grad`` of the
+        parameter's full size that stays between updates: its other rows are zero, as they were
+        from slicing, and are zeroed again at a task switch (``switch_task``). The gradients RLlib
+        returns are thus the same tensors, bit for bit.
+        """
+        if self._grad_scalers is not None:
+            total_loss = sum(self._grad_scalers[mid].scale(loss) for mid, loss in loss_per_module.items())
+        else:
+            total_loss = sum(loss_per_module.values())
+        if isinstance(total_loss, int) or total_loss.grad_fn is None:  # no loss, or every parameter frozen
+            return {}
+        total_loss.backward()
+        for module_id in loss_per_module:
+            module = self.module[module_id].unwrapped()
+            rows = module.active_rows()
+            for parameter, leaf in module.trained_rows.items():
+                if parameter.grad is None:
+                    parameter.grad = torch.zeros_like(parameter)
+                parameter.grad[rows].copy_(leaf.grad)
+        return {param_ref: parameter.grad for param_ref, parameter in self._params.items()}
+
+    @override(TorchLearner)
     def apply_gradients(self, gradients_dict) -> None:
         """One optimizer step, then a hard target sync if ``target_network_update_freq`` steps have passed.
 
@@ -276,6 +304,8 @@ class PrefVeCTorchLearner(TorchLearner):
     @override(TorchLearner)
     def set_state(self, state: Dict[str, Any]) -> None:
         super().set_state(state)
+        for optimizer in self._named_optimizers.values():
+            optimizer.zero_grad(set_to_none=True)  # kept gradients may hold another task's rows
         if "prefvec_gradient_steps" in state:
             self._gradient_steps, self._gradient_steps_at_last_sync = state["prefvec_gradient_steps"]
 
@@ -286,6 +316,7 @@ class PrefVeCTorchLearner(TorchLearner):
         module.start_task(task, preference)
         for optimizer in self._named_optimizers.values():
             optimizer.state.clear()
+            optimizer.zero_grad(set_to_none=True)  # the kept gradients' rows of the finished task
         self.sync_target_networks()
         self._gradient_steps_at_last_sync = self._gradient_steps
         self._weights_seq_no += 1  # so the next weight sync reaches the env runners

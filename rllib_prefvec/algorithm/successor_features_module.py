@@ -63,6 +63,19 @@ class StackedMLP(nn.Module):
         """(bias (H, 1, out), weight (H, in, out)) per layer of the heads ``heads``: views of the parameters."""
         return [(bias[heads].unsqueeze(1), weight[heads]) for weight, bias in zip(self.weights, self.biases)]
 
+    def leaf_rows(self, heads: slice) -> Dict[nn.Parameter, torch.Tensor]:
+        """Rows ``heads`` of every parameter as autograd leaves of their own, sharing its storage.
+
+        A forward through these instead of through :meth:`layers` leaves the parameters out of the
+        graph: backward fills a gradient for the rows alone, where slicing a parameter would make
+        it build a zero-filled gradient of the parameter's full size.
+        """
+        return {parameter: parameter[heads].detach().requires_grad_() for parameter in self.parameters()}
+
+    def layers_of(self, tensors: Dict[nn.Parameter, torch.Tensor]) -> List[Tuple[torch.Tensor, torch.Tensor]]:
+        """:meth:`layers` built from ``tensors`` (e.g. :meth:`leaf_rows`) in place of the parameters."""
+        return [(tensors[bias].unsqueeze(1), tensors[weight]) for weight, bias in zip(self.weights, self.biases)]
+
     @torch.no_grad()
     def copy_head(self, source: int, destination: int) -> None:
         """Overwrite head ``destination`` with head ``source``."""
@@ -125,20 +138,25 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
         self.register_buffer("target_preference", target)
         self.register_buffer("epsilon", torch.tensor(float(config.get("initial_epsilon", 0.5))))
         self._acting_views: Dict[Tuple[int, int], Any] = {}  # see _acting_layers
+        # The active task's rows as autograd leaves in the last training forward (see _forward_train).
+        self.trained_rows: Dict[nn.Parameter, torch.Tensor] = {}
 
     # Successor features.
     def _psi_from(self, net: StackedMLP, obs: torch.Tensor, heads: slice | int, *,
-                  reuse_views: bool = False) -> torch.Tensor:
+                  reuse_views: bool = False, layers: List[Tuple[torch.Tensor, torch.Tensor]] | None = None
+                  ) -> torch.Tensor:
         """ψ of the tasks ``heads`` (a slice: (K', B, A, d); one index: (B, A, d)).
 
         ``reuse_views`` (acting under ``no_grad`` only) takes the online layers from
-        :meth:`_acting_layers` instead of slicing the parameters again.
+        :meth:`_acting_layers` instead of slicing the parameters again; ``layers``, when given,
+        are those heads' layers (``net`` is then not read).
         """
         tasks = slice(heads, heads + 1) if isinstance(heads, int) else heads
         start, stop, _ = tasks.indices(self.num_tasks)
         n = self.nets_per_task
         rows = slice(start * n, stop * n)
-        layers = self._acting_layers(rows) if reuse_views else net.layers(rows)
+        if layers is None:
+            layers = self._acting_layers(rows) if reuse_views else net.layers(rows)
         out = apply_layers(layers, obs.reshape(obs.shape[0], -1).float())  # (K'·n, B, out)
         batch = out.shape[1]
         if self.network == "per_feature":  # (K'·d, B, A) -> (K', B, A, d)
@@ -219,7 +237,12 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
         if self.inference_only:
             raise RuntimeError("an inference-only SuccessorFeaturesTorchModule cannot be trained")
         task = int(self.active_task)
-        out = {PSI: self._psi_from(self.psi_net, batch[Columns.OBS], task)}
+        # The active task's rows as leaves of their own (`trained_rows`, read by the learner
+        # after backward): a gradient for 1/K of the weights, not a zero-filled one for all K
+        # heads on every update.
+        self.trained_rows = self.psi_net.leaf_rows(self.active_rows())
+        layers = self.psi_net.layers_of(self.trained_rows)
+        out = {PSI: self._psi_from(self.psi_net, batch[Columns.OBS], task, layers=layers)}
         with torch.no_grad():
             out[PSI_TARGET_NEXT] = self.forward_target({Columns.OBS: batch[Columns.NEXT_OBS]})[PSI]
         return out
