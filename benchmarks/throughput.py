@@ -107,34 +107,47 @@ def plain_loop_env_steps_per_s(seconds: float, epsilon: float = 0.1) -> float:
     return steps / (time.monotonic() - started)
 
 
+def prefvec_config():
+    """The PrefVeC column's config: GridWorld, the paper's 6 heads, ``REPLAY_RATIO``, 0 env runners, seed 0."""
+    from rllib_prefvec import PrefVeCConfig
+    from rllib_prefvec.envs.tune_registration import register_tune_env
+
+    return (
+        PrefVeCConfig()
+        .environment(register_tune_env(GRIDWORLD.gym_id))
+        # The paper's 6 heads, as in a real run; with this budget no switch comes.
+        .curriculum(mode="dynamic", max_tasks=6, budget_episodes=10**9)
+        .training(updates_per_env_step=REPLAY_RATIO)
+        .env_runners(num_env_runners=0)
+        .debugging(seed=0)
+    )
+
+
+def train_until_learning(algo) -> None:
+    """Train until the replay buffer holds twice the learning start (1,280 transitions), so updates run."""
+    while algo.local_replay_buffer.get_num_timesteps() < 2 * 1280:
+        algo.train()
+
+
 def rllib_throughput(algo_name: str, seconds: float) -> dict[str, float]:
     """Env steps/s and updates/s of one RLlib algorithm at ``REPLAY_RATIO``, after learning starts."""
     import ray
 
     from baselines.rllib_baselines import dqn_config
-    from rllib_prefvec import PrefVeCConfig
     from rllib_prefvec.envs.tune_registration import register_tune_env
     from rllib_prefvec.harness.training import TrialSettings
 
     ray.init(num_cpus=2, include_dashboard=False, ignore_reinit_error=True)
-    env_id = register_tune_env(GRIDWORLD.gym_id)
     if algo_name == "dqn":  # its own config already does REPLAY_RATIO (its training_intensity)
-        config = dqn_config(TrialSettings(env=GRIDWORLD, episodes=1)).environment(env_id)
+        config = dqn_config(TrialSettings(env=GRIDWORLD, episodes=1)).environment(register_tune_env(GRIDWORLD.gym_id))
+        config = config.env_runners(num_env_runners=0).debugging(seed=0)
     else:
-        config = (
-            PrefVeCConfig()
-            .environment(env_id)
-            # The paper's 6 heads, as in a real run; with this budget no switch comes.
-            .curriculum(mode="dynamic", max_tasks=6, budget_episodes=10**9)
-            .training(updates_per_env_step=REPLAY_RATIO)
-        )
+        config = prefvec_config()
         if algo_name == "prefvec_episode_path":  # RLlib's own buffer: one episode per transition
             config.training(replay_buffer_config={**config.replay_buffer_config, "type": "PrioritizedEpisodeReplayBuffer"})
-    config = config.env_runners(num_env_runners=0).debugging(seed=0)
     algo = config.build_algo()
     try:
-        while algo.local_replay_buffer.get_num_timesteps() < 2 * 1280:
-            algo.train()
+        train_until_learning(algo)
         start_result = algo.train()
         started = time.monotonic()
         while time.monotonic() - started < seconds:
