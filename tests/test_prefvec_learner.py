@@ -414,16 +414,20 @@ def test_the_single_finiteness_check_steps_exactly_as_rllibs_per_tensor_check_an
 
 
 def test_backward_into_the_active_rows_gives_rllibs_gradients_of_the_sliced_parameters_across_a_switch():
+    """Bit for bit, after a task switch too; a module that slices still gets RLlib's own backward."""
     buffer = random_chain_episodes()
     batches = [buffer.sample(num_items=16, n_step=1, include_infos=True) for _ in range(6)]
-    ours, rllibs = build_learner(), build_learner()
+    ours, rllibs, sliced = build_learner(), build_learner(), build_learner()
     rllibs.set_state(ours.get_state())
-    # RLlib's own path: a forward through slices of the stacked parameters, RLlib's backward.
-    sliced = rllibs.module[DEFAULT_MODULE_ID].unwrapped().psi_net
-    sliced.leaf_rows = lambda heads: {parameter: parameter[heads] for parameter in sliced.parameters()}
+    sliced.set_state(ours.get_state())
+    # RLlib's own path: a forward through slices of the stacked parameters, RLlib's backward; and
+    # our learner on a module that slices (it must then do what RLlib does).
+    assert ours.module[DEFAULT_MODULE_ID].unwrapped().train_through_leaf_rows
+    for learner in (rllibs, sliced):
+        learner.module[DEFAULT_MODULE_ID].unwrapped().train_through_leaf_rows = False
     rllibs.compute_gradients = functools.partial(TorchLearner.compute_gradients, rllibs)
     gradients = {}
-    for name, learner in (("ours", ours), ("rllibs", rllibs)):
+    for name, learner in (("ours", ours), ("rllibs", rllibs), ("sliced", sliced)):
         compute = learner.compute_gradients
 
         def recording(loss_per_module, compute=compute, name=name, **kwargs):
@@ -432,19 +436,21 @@ def test_backward_into_the_active_rows_gives_rllibs_gradients_of_the_sliced_para
 
         learner.compute_gradients = recording
     for task, preference in ((0, None), (1, [-0.5, 1.0])):
-        for learner in (ours, rllibs):
+        for learner in (ours, rllibs, sliced):
             if preference is not None:
                 learner.switch_task(task, preference)
             for episodes in batches:
                 learner.update(episodes=episodes, timesteps={"num_env_steps_sampled_lifetime": 0})
         # After the switch the finished task's rows must be zero again, as slicing gives them.
-        # (Parameter references are the parameters themselves; both learners list them in one order.)
-        assert len(gradients["ours"]) == len(gradients["rllibs"])
-        for grad, reference in zip(gradients["ours"].values(), gradients["rllibs"].values()):
-            assert (grad is None) == (reference is None)
-            assert grad is None or torch.equal(grad, reference)
+        # (Parameter references are the parameters themselves; the learners list them in one order.)
+        for name in ("ours", "sliced"):
+            assert len(gradients[name]) == len(gradients["rllibs"])
+            for grad, reference in zip(gradients[name].values(), gradients["rllibs"].values()):
+                assert (grad is None) == (reference is None)
+                assert grad is None or torch.equal(grad, reference)
         assert any(grad is not None and grad.abs().sum() > 0 for grad in gradients["ours"].values())
-    assert all(torch.equal(a, b) for a, b in zip(head_parameters(ours, 1), head_parameters(rllibs, 1)))
+    for learner in (rllibs, sliced):
+        assert all(torch.equal(a, b) for a, b in zip(head_parameters(ours, 1), head_parameters(learner, 1)))
 
 
 def test_clipping_by_value_on_the_active_rows_steps_exactly_as_rllibs_clip_of_the_whole_tensors():

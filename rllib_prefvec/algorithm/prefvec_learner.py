@@ -50,6 +50,7 @@ from rllib_prefvec.constants import PHI, PRIORITY_MEAN_KEY, PSI, PSI_TARGET_NEXT
 from rllib_prefvec.gpi import sf_priorities
 from rllib_prefvec.algorithm.active_rows_adam import ActiveRowsAdam
 from rllib_prefvec.algorithm.prefvec_loss import successor_features_td_loss
+from rllib_prefvec.algorithm.successor_features_module import SuccessorFeaturesTorchModule
 
 
 class AddPhiFromEpisodesToTrainBatch(ConnectorV2):
@@ -106,6 +107,9 @@ class PrefVeCTorchLearner(TorchLearner):
         self.module.foreach_module(
             lambda mid, module: module.make_target_networks() if isinstance(module, TargetNetworkAPI) else None
         )
+        for module in self.module._rl_modules.values():  # see compute_gradients
+            if isinstance(module.unwrapped(), SuccessorFeaturesTorchModule):
+                module.unwrapped().train_through_leaf_rows = True
         self._learner_connector.insert_after(
             AddObservationsFromEpisodesToBatch, AddNextObservationsFromEpisodesToTrainBatch()
         )
@@ -173,13 +177,16 @@ class PrefVeCTorchLearner(TorchLearner):
         """RLlib's ``compute_gradients``, with backward into the active task's rows only.
 
         The module's training forward reads the active rows through leaves of their own
-        (``SuccessorFeaturesTorchModule.trained_rows``), so backward writes their gradients and no
-        zero-filled gradient of every parameter's full size (six heads: ~1 MB set to zero and
+        (``SuccessorFeaturesTorchModule.trained_rows``; turned on at ``build``, since another
+        learner would find no gradient on the parameters), so backward writes their gradients and
+        no zero-filled gradient of every parameter's full size (six heads: ~1 MB set to zero and
         allocated anew on every update). Each row gradient is copied into a ``.grad`` of the
         parameter's full size that stays between updates: its other rows are zero, as they were
         from slicing, and are zeroed again at a task switch (``switch_task``). The gradients RLlib
         returns are thus the same tensors, bit for bit.
         """
+        if not all(getattr(self.module[mid].unwrapped(), "train_through_leaf_rows", False) for mid in loss_per_module):
+            return super().compute_gradients(loss_per_module, **kwargs)  # a forward through the parameters
         if self._grad_scalers is not None:
             total_loss = sum(self._grad_scalers[mid].scale(loss) for mid, loss in loss_per_module.items())
         else:

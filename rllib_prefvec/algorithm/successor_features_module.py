@@ -138,7 +138,10 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
         self.register_buffer("target_preference", target)
         self.register_buffer("epsilon", torch.tensor(float(config.get("initial_epsilon", 0.5))))
         self._acting_views: Dict[Tuple[int, int], Any] = {}  # see _acting_layers
-        # The active task's rows as autograd leaves in the last training forward (see _forward_train).
+        # With `train_through_leaf_rows` (set by PrefVeCTorchLearner, which knows where to find the
+        # gradients), the training forward reads the active rows through autograd leaves of their
+        # own, kept in `trained_rows`; otherwise through slices, for any learner.
+        self.train_through_leaf_rows = False
         self.trained_rows: Dict[nn.Parameter, torch.Tensor] = {}
 
     # Successor features.
@@ -237,11 +240,12 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
         if self.inference_only:
             raise RuntimeError("an inference-only SuccessorFeaturesTorchModule cannot be trained")
         task = int(self.active_task)
-        # The active task's rows as leaves of their own (`trained_rows`, read by the learner
-        # after backward): a gradient for 1/K of the weights, not a zero-filled one for all K
-        # heads on every update.
-        self.trained_rows = self.psi_net.leaf_rows(self.active_rows())
-        layers = self.psi_net.layers_of(self.trained_rows)
+        layers = None
+        if self.train_through_leaf_rows:
+            # Backward then fills a gradient for 1/K of the weights, in `trained_rows` (which the
+            # learner copies into the parameters' `.grad`), not a zero-filled one for all K heads.
+            self.trained_rows = self.psi_net.leaf_rows(self.active_rows())
+            layers = self.psi_net.layers_of(self.trained_rows)
         out = {PSI: self._psi_from(self.psi_net, batch[Columns.OBS], task, layers=layers)}
         with torch.no_grad():
             out[PSI_TARGET_NEXT] = self.forward_target({Columns.OBS: batch[Columns.NEXT_OBS]})[PSI]
