@@ -183,10 +183,16 @@ class PrefVeCTorchLearner(TorchLearner):
         allocated anew on every update). Each row gradient is copied into a ``.grad`` of the
         parameter's full size that stays between updates: its other rows are zero, as they were
         from slicing, and are zeroed again at a task switch (``switch_task``). The gradients RLlib
-        returns are thus the same tensors, bit for bit.
+        returns are thus the same tensors, bit for bit. A module that trains through its
+        parameters (any other module, or this one with ``train_through_leaf_rows`` off) gets RLlib's
+        own treatment: its gradients are cleared before backward.
         """
-        if not all(getattr(self.module[mid].unwrapped(), "train_through_leaf_rows", False) for mid in loss_per_module):
-            return super().compute_gradients(loss_per_module, **kwargs)  # a forward through the parameters
+        leaf_modules = [mid for mid in loss_per_module
+                        if getattr(self.module[mid].unwrapped(), "train_through_leaf_rows", False)]
+        for module_id in loss_per_module:
+            if module_id not in leaf_modules:
+                for _, optimizer in self.get_optimizers_for_module(module_id):
+                    optimizer.zero_grad(set_to_none=True)
         if self._grad_scalers is not None:
             total_loss = sum(self._grad_scalers[mid].scale(loss) for mid, loss in loss_per_module.items())
         else:
@@ -194,7 +200,7 @@ class PrefVeCTorchLearner(TorchLearner):
         if isinstance(total_loss, int) or total_loss.grad_fn is None:  # no loss, or every parameter frozen
             return {}
         total_loss.backward()
-        for module_id in loss_per_module:
+        for module_id in leaf_modules:
             module = self.module[module_id].unwrapped()
             rows = module.active_rows()
             for parameter, leaf in module.trained_rows.items():
