@@ -141,6 +141,26 @@ def test_exploration_is_epsilon_greedy_on_the_active_head_under_its_preference()
     assert torch.all((counts - 1 / A).abs() < 0.05)  # uniform random
 
 
+def test_an_exploring_step_skips_the_network_and_draws_what_every_step_draws():
+    module = make_module()
+    module.start_task(1, [-3.0, 1.0])
+    obs = torch.rand(1, OBS)
+    greedy = int((module.psi(obs)[1] @ torch.tensor([-3.0, 1.0])).argmax(-1))
+    calls = []
+    psi_from = module._psi_from
+    module._psi_from = lambda *args, **kw: calls.append(1) or psi_from(*args, **kw)
+    torch.manual_seed(3)
+    actions = [int(module.forward_exploration({Columns.OBS: obs}, t=0)[Columns.ACTIONS]) for _ in range(400)]
+    # ε-greedy by hand: a uniform action and then a uniform number per step, whichever is used.
+    torch.manual_seed(3)
+    explored = []
+    for _ in range(400):
+        random, explore = int(torch.randint(A, (1,))), bool(torch.rand(1) < 0.5)
+        explored.append((explore, random))
+    assert actions == [random if explore else greedy for explore, random in explored]
+    assert len(calls) == sum(not explore for explore, _ in explored) > 100  # ψ on the greedy steps only
+
+
 def test_acting_skips_rllibs_mode_switch_and_autograd_but_draws_the_same_actions():
     module = make_module()
     module.train()

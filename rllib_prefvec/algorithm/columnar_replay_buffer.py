@@ -6,17 +6,23 @@ Storage of episodes, max-priority insertion and eviction are RLlib's. What diffe
 - ``add`` also writes each new transition once into preallocated columns (obs, next obs, action,
   phi, terminated, truncated; one row per tree index), and ``sample_transitions`` draws a whole
   batch by priority and returns those rows with their importance weights. RLlib's ``sample()``
-  builds one ``SingleAgentEpisode`` per drawn transition for the learner connector instead.
+  builds one ``SingleAgentEpisode`` per drawn transition for the learner connector instead;
+- ``add(..., owned=True)``, for chunks straight from an env runner in this process, keeps the
+  chunks it never changes as they are: RLlib deep-copies every chunk (~0.2 ms each on GridWorld,
+  most of it the gym spaces) and sets each new transition's tree leaves one by one.
 The columns double the memory of the stored observations; checkpoints do not hold them.
 """
 
 from __future__ import annotations
 
+import copy
 from collections import deque
 from typing import Any, Dict
 
 import numpy as np
+from ray.rllib.core import DEFAULT_AGENT_ID, DEFAULT_MODULE_ID
 from ray.rllib.core.columns import Columns
+from ray.rllib.utils import force_list
 from ray.rllib.utils.replay_buffers.prioritized_episode_buffer import PrioritizedEpisodeReplayBuffer
 
 from rllib_prefvec.algorithm.array_segment_tree import ArrayMinSegmentTree, ArraySumSegmentTree
@@ -43,9 +49,23 @@ class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
         self._columns: Dict[str, np.ndarray] = {}  # one row per segment-tree index
         self._row_source = np.zeros((0, 2), dtype=np.int64)  # (episode index, timestep) written to each row
 
-    def add(self, episodes, weight: float | None = None) -> None:
-        """RLlib's ``add``, then each new transition written once into the columns ``sample_transitions`` reads."""
-        super().add(episodes, weight)
+    def add(self, episodes, weight: float | None = None, *, owned: bool = False) -> None:
+        """RLlib's ``add``, then each new transition written once into the columns ``sample_transitions`` reads.
+
+        Args:
+            episodes: episode chunks, as an env runner returns them.
+            weight: priority of the new transitions; None: the largest so far (RLlib's default).
+            owned: the chunks come straight from an env runner in this process (not through Ray's
+                object store, whose arrays a stored chunk would keep pinned), and nothing but that
+                runner's episode metrics reads them afterwards. Then, while nothing has to be
+                evicted, only a chunk that later chunks will be appended to is copied (the runner
+                still reads its length and return); the result is RLlib's, node for node.
+        """
+        episodes = force_list(episodes)
+        if owned and self._num_timesteps + sum(len(episode) for episode in episodes) <= self.capacity:
+            self._add_without_eviction(episodes, weight)
+        else:
+            super().add(episodes, weight)
         # RLlib appends the new transitions' (episode, timestep, tree index) at the end of
         # `_indices`; walk back until a row already holds its transition.
         new = []
@@ -54,33 +74,89 @@ class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
                 break
             new.append((episode_idx, episode_ts, row))
         if new:
-            self._write_rows(new)
+            self._write_rows(new[::-1])
+
+    def _add_without_eviction(self, episodes, weight: float | None) -> None:
+        """RLlib's ``add`` where nothing is evicted: the same episodes, indices, tree nodes and metrics."""
+        priority = (self._max_priority if weight is None else weight) ** self._alpha
+        added = {"episodes": 0, "steps": 0}
+        nodes = []
+        for episode in episodes:
+            self._num_timesteps += len(episode)
+            self._num_timesteps_added += len(episode)
+        for episode in episodes:
+            if episode.id_ in self.episode_id_to_index:  # a later chunk: appended, itself unchanged
+                episode_idx = self.episode_id_to_index[episode.id_]
+                stored = self.episodes[episode_idx - self._num_episodes_evicted]
+                first_ts = len(stored)
+                stored.concat_episode(episode)
+            else:
+                if not episode.is_done:  # later chunks will be appended to it
+                    episode = copy.deepcopy(episode)
+                self.episodes.append(episode)
+                episode_idx = len(self.episodes) - 1 + self._num_episodes_evicted
+                self.episode_id_to_index[episode.id_] = episode_idx
+                first_ts = 0
+                added["episodes"] += 1
+            new = [self._free_nodes.popleft() for _ in range(len(episode))]
+            for offset, node in enumerate(new):
+                self._tree_idx_to_sample_idx[node] = len(self._indices) + offset
+            self._indices.extend((episode_idx, first_ts + offset, node) for offset, node in enumerate(new))
+            nodes.extend(new)
+            added["steps"] += len(episode)
+        if nodes:
+            self._max_idx = max(self._max_idx, max(nodes))
+            self._sum_segment.set_leaves(np.array(nodes), np.full(len(nodes), priority))
+            self._min_segment.set_leaves(np.array(nodes), np.full(len(nodes), priority))
+        none = {DEFAULT_AGENT_ID: 0}
+        self._update_add_metrics(
+            num_episodes_added=added["episodes"], num_env_steps_added=added["steps"],
+            num_episodes_evicted=0, num_env_steps_evicted=0,
+            agent_to_num_episodes_added={DEFAULT_AGENT_ID: added["episodes"]},
+            agent_to_num_steps_added={DEFAULT_AGENT_ID: added["steps"]},
+            agent_to_num_episodes_evicted=none, agent_to_num_steps_evicted=none,
+            module_to_num_episodes_added={DEFAULT_MODULE_ID: added["episodes"]},
+            module_to_num_steps_added={DEFAULT_MODULE_ID: added["steps"]},
+            module_to_num_episodes_evicted={DEFAULT_MODULE_ID: 0}, module_to_num_steps_evicted={DEFAULT_MODULE_ID: 0},
+        )
 
     def _write_rows(self, entries) -> None:
+        """Write the transitions ``entries`` ((episode index, timestep, row) each, in ``_indices`` order) into the columns.
+
+        Each run of one episode's consecutive timesteps is read with one slice per field.
+        """
         rows = np.array([row for _, _, row in entries], dtype=np.int64)
-        values = {name: [] for name in (Columns.OBS, Columns.NEXT_OBS, Columns.ACTIONS, PHI, Columns.TERMINATEDS,
-                                        Columns.TRUNCATEDS)}
-        for episode_idx, episode_ts, _ in entries:
+        values = {name: [] for name in COLUMN_DTYPES}
+        start = 0
+        while start < len(entries):
+            episode_idx, first, _ = entries[start]
+            stop = start + 1
+            while stop < len(entries) and entries[stop][:2] == (episode_idx, first + stop - start):
+                stop += 1
+            end = first + stop - start  # the run's transitions are timesteps first .. end - 1
             episode = self.episodes[episode_idx - self._num_episodes_evicted]
-            last = episode_ts + 1 == len(episode)
-            values[Columns.OBS].append(episode.get_observations(episode_ts))
-            values[Columns.NEXT_OBS].append(episode.get_observations(episode_ts + 1))
-            values[Columns.ACTIONS].append(episode.get_actions(episode_ts))
-            values[PHI].append(episode.get_infos(episode_ts + 1)["phi"])
-            values[Columns.TERMINATEDS].append(last and episode.is_terminated)
-            values[Columns.TRUNCATEDS].append(last and episode.is_truncated)
+            observations = np.asarray(episode.get_observations(slice(first, end + 1)))
+            values[Columns.OBS].append(observations[:-1])
+            values[Columns.NEXT_OBS].append(observations[1:])
+            values[Columns.ACTIONS].append(np.asarray(episode.get_actions(slice(first, end))))
+            values[PHI].append([info["phi"] for info in episode.get_infos(slice(first + 1, end + 1))])
+            ends_episode = np.arange(first, end) + 1 == len(episode)
+            values[Columns.TERMINATEDS].append(ends_episode & episode.is_terminated)
+            values[Columns.TRUNCATEDS].append(ends_episode & episode.is_truncated)
+            start = stop
+        values = {name: np.concatenate([np.asarray(run, dtype=COLUMN_DTYPES[name]) for run in runs])
+                  for name, runs in values.items()}
         needed = int(rows.max()) + 1
         if needed > len(self._row_source):  # grow by doubling: rows are tree indices, handed out low first
             size = max(needed, 2 * len(self._row_source), 1024)
             self._row_source = np.concatenate([self._row_source, np.full((size - len(self._row_source), 2), -1)])
-            for name, items in values.items():
-                sample = np.asarray(items[0], dtype=COLUMN_DTYPES[name])
-                grown = np.zeros((size, *sample.shape), dtype=sample.dtype)
+            for name, column in values.items():
+                grown = np.zeros((size, *column.shape[1:]), dtype=column.dtype)
                 if name in self._columns:
                     grown[: len(self._columns[name])] = self._columns[name]
                 self._columns[name] = grown
-        for name, items in values.items():
-            self._columns[name][rows] = np.asarray(items, dtype=COLUMN_DTYPES[name])
+        for name, column in values.items():
+            self._columns[name][rows] = column
         self._row_source[rows] = [(episode_idx, episode_ts) for episode_idx, episode_ts, _ in entries]
 
     def update_priorities(self, priorities: np.ndarray, module_id: Any = None) -> None:

@@ -506,7 +506,12 @@ class PrefVeC(DQN):
             )
         self.metrics.aggregate(env_runner_results, key=ENV_RUNNER_RESULTS)
         with self.metrics.log_time((TIMERS, REPLAY_BUFFER_ADD_DATA_TIMER)):
-            self.local_replay_buffer.add(episodes)
+            if isinstance(self.local_replay_buffer, ColumnarPrioritizedEpisodeReplayBuffer):
+                # Without remote env runners the chunks come straight from the local one.
+                owned = not self.env_runner_group.num_remote_env_runners()
+                self.local_replay_buffer.add(episodes, owned=owned)
+            else:
+                self.local_replay_buffer.add(episodes)
 
         episodes_total = int(self.metrics.peek((ENV_RUNNER_RESULTS, NUM_EPISODES_LIFETIME), default=0))
         env_steps = int(self.metrics.peek((ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME), default=0))

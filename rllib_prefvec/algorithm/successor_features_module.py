@@ -228,11 +228,16 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
     @override(RLModule)
     @torch.no_grad()
     def _forward_exploration(self, batch: Dict[str, Any], t: int = 0, **kwargs) -> Dict[str, Any]:
+        obs = batch[Columns.OBS]
+        random = torch.randint(self.num_actions, obs.shape[:1], device=obs.device)
+        explore = torch.rand(obs.shape[:1], device=obs.device) < self.epsilon
+        if bool(explore.all()):
+            # A step that explores needs no ψ (the published code computes it all the same).
+            # The random draws are those of every step, in the same order, so the actions are too.
+            return {Columns.ACTIONS: random}
         task = int(self.active_task)
-        psi = self._psi_from(self.psi_net, batch[Columns.OBS], task, reuse_views=True)
+        psi = self._psi_from(self.psi_net, obs, task, reuse_views=True)
         greedy = (psi @ self.preferences[task]).argmax(dim=-1)
-        random = torch.randint(self.num_actions, greedy.shape, device=greedy.device)
-        explore = torch.rand(greedy.shape, device=greedy.device) < self.epsilon
         return {Columns.ACTIONS: torch.where(explore, random, greedy)}
 
     @override(RLModule)
