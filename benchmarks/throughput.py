@@ -13,6 +13,8 @@ Each is measured after learning has started.
   per-tensor Adam (what the published code runs) is printed too;
 - PrefVeC (6 heads, the first active, as in a real run) with its columnar prioritized sampler, and
   with RLlib's episode path (``PrioritizedEpisodeReplayBuffer`` + the learner connector);
+- PrefVeC and the plain loop taking turns in the same process (``train()`` call by call), for
+  ratios that the machine's drift over minutes cannot move;
 - RLlib DQN with the baseline's settings (``baselines/rllib_baselines.py``);
 - GPI forward time for K = 1, 2, 4, 8 heads, for both ψ networks; the published dynamic rule on 50,000 states.
 
@@ -59,13 +61,13 @@ def make_module(num_tasks: int, network: str = "per_feature") -> SuccessorFeatur
     return module
 
 
-def plain_loop_updates_per_s(seconds: float, fused: bool = True) -> float:
-    """PrefVeC's default SF update in a plain PyTorch loop, data already in tensors.
+def plain_update(fused: bool = True):
+    """One call of the returned function: PrefVeC's default SF update in a plain PyTorch loop.
 
     One task's networks only, with torch's Adam over them: what a loop with separate networks per
-    task (the published code) pays per update, whatever the number of tasks. ``fused``: torch's
-    fused Adam kernel, as PrefVeC's default (``adam_fused``); False: torch's default per-tensor
-    Adam, as the published code runs it.
+    task (the published code) pays per update, whatever the number of tasks; the data already in
+    tensors. ``fused``: torch's fused Adam kernel, as PrefVeC's default (``adam_fused``); False:
+    torch's default per-tensor Adam, as the published code runs it.
     """
     module = make_module(num_tasks=1)
     optimizer = torch.optim.Adam(module.psi_net.parameters(), lr=1e-3, amsgrad=True, fused=fused)
@@ -73,8 +75,8 @@ def plain_loop_updates_per_s(seconds: float, fused: bool = True) -> float:
     obs, next_obs = torch.rand(BATCH, obs_dim), torch.rand(BATCH, obs_dim)
     actions, phi = torch.randint(module.action_space.n, (BATCH,)), torch.rand(BATCH, len(W_TARGET))
     terminated, weights, w = torch.zeros(BATCH, dtype=torch.bool), torch.ones(BATCH), torch.tensor(W_TARGET)
-    updates, started = 0, time.monotonic()
-    while time.monotonic() - started < seconds:
+
+    def update() -> None:
         psi = module._psi_from(module.psi_net, obs, 0)
         with torch.no_grad():
             psi_next = module._psi_from(module._target_psi_net, next_obs, 0)
@@ -84,27 +86,49 @@ def plain_loop_updates_per_s(seconds: float, fused: bool = True) -> float:
         loss.backward()
         torch.nn.utils.clip_grad_value_(module.psi_net.parameters(), 1.0)
         optimizer.step()
-        updates += 1
-    return updates / (time.monotonic() - started)
+
+    return update
+
+
+def plain_env_step(epsilon: float = 0.1):
+    """One call of the returned function: an ε-greedy GridWorld step with a batch-1 forward, resets included."""
+    module, env = make_module(num_tasks=1), gym.make(GRIDWORLD.gym_id)
+    rng = np.random.default_rng(0)
+    obs = env.reset(seed=0)[0]
+
+    @torch.no_grad()
+    def step() -> None:
+        nonlocal obs
+        if rng.random() < epsilon:
+            action = int(rng.integers(module.action_space.n))
+        else:
+            action = int(module.gpi_actions(torch.as_tensor(obs)[None])[0])
+        obs, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            obs = env.reset()[0]
+
+    return step
+
+
+def calls_per_s(call, seconds: float) -> tuple[int, float]:
+    """Call ``call`` repeatedly for ``seconds``; returns (calls, elapsed seconds)."""
+    calls, started = 0, time.monotonic()
+    while time.monotonic() - started < seconds:
+        call()
+        calls += 1
+    return calls, time.monotonic() - started
+
+
+def plain_loop_updates_per_s(seconds: float, fused: bool = True) -> float:
+    """Updates/s of :func:`plain_update` over ``seconds``."""
+    calls, elapsed = calls_per_s(plain_update(fused), seconds)
+    return calls / elapsed
 
 
 def plain_loop_env_steps_per_s(seconds: float, epsilon: float = 0.1) -> float:
-    """ε-greedy GridWorld steps with a batch-1 forward of the module, resets included."""
-    module, env = make_module(num_tasks=1), gym.make(GRIDWORLD.gym_id)
-    rng = np.random.default_rng(0)
-    obs, _ = env.reset(seed=0)
-    steps, started = 0, time.monotonic()
-    with torch.no_grad():
-        while time.monotonic() - started < seconds:
-            if rng.random() < epsilon:
-                action = int(rng.integers(module.action_space.n))
-            else:
-                action = int(module.gpi_actions(torch.as_tensor(obs)[None])[0])
-            obs, _, terminated, truncated, _ = env.step(action)
-            if terminated or truncated:
-                obs, _ = env.reset()
-            steps += 1
-    return steps / (time.monotonic() - started)
+    """Env steps/s of :func:`plain_env_step` over ``seconds``."""
+    calls, elapsed = calls_per_s(plain_env_step(epsilon), seconds)
+    return calls / elapsed
 
 
 def prefvec_config():
@@ -162,9 +186,51 @@ def rllib_throughput(algo_name: str, seconds: float) -> dict[str, float]:
     return {"env_steps_per_s": steps / elapsed, "updates_per_s": trained / BATCH / elapsed}
 
 
+def prefvec_alternating_with_plain_loop(seconds: float) -> dict[str, float]:
+    """PrefVeC's ``train()`` calls and the plain loop's updates and env steps, taking turns in one process.
+
+    This machine's speed drifts by tens of percent within minutes, so columns measured one after
+    the other can differ by that much for no reason of their own. Here each ``train()`` call (~0.5 s)
+    is followed by 0.5 s of plain updates and 0.25 s of plain env steps, and each is timed, so
+    any drift affects all three alike. Returns updates/s and env steps/s of each.
+    """
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, ignore_reinit_error=True)
+    algo = prefvec_config().build_algo()
+    update, step = plain_update(), plain_env_step()
+    totals = {name: [0, 0.0] for name in ("prefvec_updates", "prefvec_env_steps", "plain_updates", "plain_env_steps")}
+    key = "num_module_steps_trained_lifetime"
+    try:
+        train_until_learning(algo)
+        last = algo.train()
+        started = time.monotonic()
+        while time.monotonic() - started < seconds:
+            began = time.perf_counter()
+            result = algo.train()
+            elapsed = time.perf_counter() - began
+            totals["prefvec_updates"][0] += (result["learners"]["default_policy"][key]
+                                            - last["learners"]["default_policy"][key]) / BATCH
+            totals["prefvec_env_steps"][0] += (result["env_runners"]["num_env_steps_sampled_lifetime"]
+                                              - last["env_runners"]["num_env_steps_sampled_lifetime"])
+            totals["prefvec_updates"][1] += elapsed
+            totals["prefvec_env_steps"][1] += elapsed
+            last = result
+            for name, call, block in (("plain_updates", update, 0.5), ("plain_env_steps", step, 0.25)):
+                calls, elapsed = calls_per_s(call, block)
+                totals[name][0] += calls
+                totals[name][1] += elapsed
+    finally:
+        algo.stop()
+        ray.shutdown()
+    return {name: count / elapsed for name, (count, elapsed) in totals.items()}
+
+
 def end_to_end(episodes: int, plain_update_s: float, plain_step_s: float, storage: str | None = None,
-               plain_update_unfused_s: float | None = None) -> None:
+               plain_update_unfused_s: float | None = None) -> tuple[int, float, float]:
     """A real PrefVeC_D GridWorld run of ``episodes`` (paper settings), against the plain loop's cost.
+
+    Returns the run's env steps, updates and wall-clock seconds.
 
     The trial's results stay in ``storage`` when given (its ``progress.csv`` holds every evaluation
     round and the curriculum, to compare with another version's run of the same seed).
@@ -190,6 +256,7 @@ def end_to_end(episodes: int, plain_update_s: float, plain_step_s: float, storag
     if plain_update_unfused_s is not None:
         unfused = steps * plain_step_s + updates * plain_update_unfused_s
         print(f"  with torch's default per-tensor Adam in the plain loop: {unfused:.0f} s = {unfused / wall:.0%}")
+    return steps, updates, wall
 
 
 def gpi_forward_ms(num_tasks: int, batch: int = 32, repeats: int = 400, blocks: int = 5,
@@ -247,16 +314,33 @@ def main() -> None:
                   + ", ".join(f"K={k} {ms:.3f} ms" for k, ms in times.items())
                   + f" (K=8 / K=1 = {times[8] / times[1]:.2f}x)")
     print(f"published dynamic rule on 50,000 states: {dynamic_rule_s():.3f} s")
+    turns = prefvec_alternating_with_plain_loop(2 * args.seconds)
+    turns_at_ratio = 1 / (1 / turns["plain_env_steps"] + REPLAY_RATIO / turns["plain_updates"])
+    print(f"PrefVeC and the plain loop taking turns for {2 * args.seconds:.0f} s: PrefVeC "
+          f"{turns['prefvec_updates']:.1f} updates/s, {turns['prefvec_env_steps']:.1f} env steps/s; plain loop "
+          f"{turns['plain_updates']:.0f} updates/s, {turns['plain_env_steps']:.0f} env steps/s "
+          f"({turns_at_ratio:.0f} env steps/s at the replay ratio) -> PrefVeC at "
+          f"{turns['prefvec_updates'] / turns['plain_updates']:.1%} of the plain loop's updates/s, "
+          f"{turns['prefvec_env_steps'] / turns_at_ratio:.1%} of its env steps/s at the replay ratio")
     measured = {name: rllib_throughput(name, args.seconds) for name in ("prefvec", "prefvec_episode_path", "dqn")}
     for name, numbers in measured.items():
         ratio = numbers["updates_per_s"] / numbers["env_steps_per_s"]
+        # Measured one after the other, these shares move with the machine's drift; the taking-turns
+        # line above is the one that does not.
         print(f"RLlib {name}: {numbers['env_steps_per_s']:.1f} env steps/s, {numbers['updates_per_s']:.1f} updates/s "
               f"(measured ratio {ratio:.2f}; {numbers['updates_per_s'] / updates:.1%} of the plain loop's updates/s, "
               f"{numbers['env_steps_per_s'] / plain_at_ratio:.1%} of its env steps/s at this ratio; "
               f"{numbers['updates_per_s'] / updates_unfused:.1%} of the per-tensor-Adam loop's updates/s)")
     print(f"PrefVeC / RLlib DQN updates/s: {measured['prefvec']['updates_per_s'] / measured['dqn']['updates_per_s']:.2f}x")
     if args.end_to_end:
-        end_to_end(args.end_to_end, 1 / updates, 1 / steps, args.storage, plain_update_unfused_s=1 / updates_unfused)
+        steps_run, updates_run, wall = end_to_end(args.end_to_end, 1 / updates, 1 / steps, args.storage,
+                                                  plain_update_unfused_s=1 / updates_unfused)
+        # The run takes minutes, over which the machine's speed drifts: the plain loop once more after it.
+        updates_after = plain_loop_updates_per_s(min(args.seconds, 20.0))
+        steps_after = plain_loop_env_steps_per_s(min(args.seconds, 20.0))
+        plain = steps_run / steps_after + updates_run / updates_after
+        print(f"plain loop again after the run: {updates_after:.0f} updates/s, {steps_after:.0f} ε-greedy env steps/s; "
+              f"at these costs a plain loop needs {plain:.0f} s = {plain / wall:.0%} of the run's wall time")
 
 
 if __name__ == "__main__":
