@@ -259,26 +259,30 @@ def end_to_end(episodes: int, plain_update_s: float, plain_step_s: float, storag
     return steps, updates, wall
 
 
-def gpi_forward_ms(num_tasks: int, batch: int = 32, repeats: int = 400, blocks: int = 5,
-                   network: str = "per_feature") -> float:
-    """Time of one GPI forward over all ``num_tasks`` heads, batch of ``batch`` observations.
+def gpi_forward_ms(head_counts: tuple[int, ...] = (1, 2, 4, 8), batch: int = 32, repeats: int = 400,
+                   blocks: int = 9, network: str = "per_feature") -> dict[int, float]:
+    """Time of one GPI forward over all K heads, batch of ``batch`` observations, for each K.
 
-    The best of ``blocks`` means over ``repeats`` calls, as ``timeit`` does: a forward takes
-    ~0.1 ms, so one mean is easily moved by whatever else the machine is doing.
+    The best of ``blocks`` means over ``repeats`` calls per K, as ``timeit`` does (a forward takes
+    ~0.1 ms, so one mean is easily moved by whatever else the machine is doing), with the K values
+    taking turns block by block so that a slow spell of the machine falls on all of them.
     """
-    module = make_module(num_tasks, network)
-    module.active_task.fill_(num_tasks - 1)
-    obs = torch.rand(batch, module.observation_space.shape[0])
-    means = []
+    modules, obs = {}, None
+    for k in head_counts:
+        modules[k] = make_module(k, network)
+        modules[k].active_task.fill_(k - 1)
+        obs = torch.rand(batch, modules[k].observation_space.shape[0])
+    means = {k: [] for k in head_counts}
     with torch.no_grad():
-        for _ in range(50):
-            module.gpi_actions(obs)
         for _ in range(blocks):
-            started = time.perf_counter()
-            for _ in range(repeats):
-                module.gpi_actions(obs)
-            means.append((time.perf_counter() - started) / repeats * 1e3)
-    return min(means)
+            for k, module in modules.items():
+                for _ in range(50):  # warm this K's weights in the cache, as repeated acting does
+                    module.gpi_actions(obs)
+                started = time.perf_counter()
+                for _ in range(repeats):
+                    module.gpi_actions(obs)
+                means[k].append((time.perf_counter() - started) / repeats * 1e3)
+    return {k: min(values) for k, values in means.items()}
 
 
 def dynamic_rule_s(num_states: int = 50_000) -> float:
@@ -309,7 +313,7 @@ def main() -> None:
     print(f"plain loop with torch's default per-tensor Adam (the published code's): {updates_unfused:.0f} updates/s")
     for network in ("per_feature", "shared"):  # K·d stacked MLPs, or K with A·d outputs
         for batch in (1, 32):  # 1: an env runner acting; 32: a batch of states
-            times = {k: gpi_forward_ms(k, batch=batch, network=network) for k in (1, 2, 4, 8)}
+            times = gpi_forward_ms(batch=batch, network=network)
             print(f"GPI forward, {network} network, batch {batch}: "
                   + ", ".join(f"K={k} {ms:.3f} ms" for k, ms in times.items())
                   + f" (K=8 / K=1 = {times[8] / times[1]:.2f}x)")
