@@ -92,7 +92,7 @@ class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
                 stored.concat_episode(episode)
             else:
                 if not episode.is_done:  # later chunks will be appended to it
-                    # Its own copy, sharing only the gym spaces (never changed): a third of the time.
+                    # Its own copy, sharing only the gym spaces (never changed): ~1/3 of a full copy.
                     spaces = (episode.observation_space, episode.action_space)
                     episode = copy.deepcopy(episode, {id(space): space for space in spaces})
                 self.episodes.append(episode)
