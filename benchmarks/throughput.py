@@ -153,6 +153,14 @@ def train_until_learning(algo) -> None:
         algo.train()
 
 
+def sampled_and_trained(earlier: dict, later: dict) -> tuple[float, float]:
+    """Env steps sampled and gradient updates made between two ``train()`` results."""
+    steps = later["env_runners"]["num_env_steps_sampled_lifetime"] - earlier["env_runners"]["num_env_steps_sampled_lifetime"]
+    trained_key, module = "num_module_steps_trained_lifetime", "default_policy"
+    trained = later["learners"][module][trained_key] - earlier["learners"][module][trained_key]
+    return steps, trained / BATCH
+
+
 def rllib_throughput(algo_name: str, seconds: float) -> dict[str, float]:
     """Env steps/s and updates/s of one RLlib algorithm at ``REPLAY_RATIO``, after learning starts."""
     import ray
@@ -180,10 +188,8 @@ def rllib_throughput(algo_name: str, seconds: float) -> dict[str, float]:
     finally:
         algo.stop()
         ray.shutdown()
-    steps = last["env_runners"]["num_env_steps_sampled_lifetime"] - start_result["env_runners"]["num_env_steps_sampled_lifetime"]
-    trained_key, module = "num_module_steps_trained_lifetime", "default_policy"
-    trained = last["learners"][module][trained_key] - start_result["learners"][module][trained_key]
-    return {"env_steps_per_s": steps / elapsed, "updates_per_s": trained / BATCH / elapsed}
+    steps, updates = sampled_and_trained(start_result, last)
+    return {"env_steps_per_s": steps / elapsed, "updates_per_s": updates / elapsed}
 
 
 def prefvec_alternating_with_plain_loop(seconds: float) -> dict[str, float]:
@@ -199,8 +205,8 @@ def prefvec_alternating_with_plain_loop(seconds: float) -> dict[str, float]:
     ray.init(num_cpus=2, include_dashboard=False, ignore_reinit_error=True)
     algo = prefvec_config().build_algo()
     update, step = plain_update(), plain_env_step()
-    totals = {name: [0, 0.0] for name in ("prefvec_updates", "prefvec_env_steps", "plain_updates", "plain_env_steps")}
-    key = "num_module_steps_trained_lifetime"
+    counts = {"prefvec_env_steps": 0.0, "prefvec_updates": 0.0, "plain_updates": 0, "plain_env_steps": 0}
+    times = {"prefvec": 0.0, "plain_updates": 0.0, "plain_env_steps": 0.0}
     try:
         train_until_learning(algo)
         last = algo.train()
@@ -208,22 +214,19 @@ def prefvec_alternating_with_plain_loop(seconds: float) -> dict[str, float]:
         while time.monotonic() - started < seconds:
             began = time.perf_counter()
             result = algo.train()
-            elapsed = time.perf_counter() - began
-            totals["prefvec_updates"][0] += (result["learners"]["default_policy"][key]
-                                            - last["learners"]["default_policy"][key]) / BATCH
-            totals["prefvec_env_steps"][0] += (result["env_runners"]["num_env_steps_sampled_lifetime"]
-                                              - last["env_runners"]["num_env_steps_sampled_lifetime"])
-            totals["prefvec_updates"][1] += elapsed
-            totals["prefvec_env_steps"][1] += elapsed
+            times["prefvec"] += time.perf_counter() - began
+            steps, updates = sampled_and_trained(last, result)
+            counts["prefvec_env_steps"] += steps
+            counts["prefvec_updates"] += updates
             last = result
             for name, call, block in (("plain_updates", update, 0.5), ("plain_env_steps", step, 0.25)):
                 calls, elapsed = calls_per_s(call, block)
-                totals[name][0] += calls
-                totals[name][1] += elapsed
+                counts[name] += calls
+                times[name] += elapsed
     finally:
         algo.stop()
         ray.shutdown()
-    return {name: count / elapsed for name, (count, elapsed) in totals.items()}
+    return {name: count / times[name if name.startswith("plain") else "prefvec"] for name, count in counts.items()}
 
 
 def end_to_end(episodes: int, plain_update_s: float, plain_step_s: float, storage: str | None = None,
