@@ -270,11 +270,11 @@ def gpi_forward_ms(head_counts: tuple[int, ...] = (1, 2, 4, 8), batch: int = 32,
     ~0.1 ms, so one mean is easily moved by whatever else the machine is doing), with the K values
     taking turns block by block so that a slow spell of the machine falls on all of them.
     """
-    modules, obs = {}, None
+    modules = {}
     for k in head_counts:
         modules[k] = make_module(k, network)
         modules[k].active_task.fill_(k - 1)
-        obs = torch.rand(batch, modules[k].observation_space.shape[0])
+    obs = gridworld_observations(batch)
     means = {k: [] for k in head_counts}
     with torch.no_grad():
         for _ in range(blocks):
@@ -286,6 +286,16 @@ def gpi_forward_ms(head_counts: tuple[int, ...] = (1, 2, 4, 8), batch: int = 32,
                     module.gpi_actions(obs)
                 means[k].append((time.perf_counter() - started) / repeats * 1e3)
     return {k: min(values) for k, values in means.items()}
+
+
+def gridworld_observations(count: int, seed: int = 0) -> torch.Tensor:
+    """``count`` GridWorld observations along a random walk (resets included), shape (count, 300)."""
+    env, rng = gym.make(GRIDWORLD.gym_id), np.random.default_rng(seed)
+    observations = [env.reset(seed=seed)[0]]
+    while len(observations) < count:
+        obs, _, terminated, truncated, _ = env.step(int(rng.integers(env.action_space.n)))
+        observations.append(env.reset()[0] if terminated or truncated else obs)
+    return torch.as_tensor(np.stack(observations))
 
 
 def dynamic_rule_s(num_states: int = 50_000) -> float:

@@ -9,7 +9,7 @@ from ray.rllib.core.rl_module.torch.torch_rl_module import TorchRLModule
 
 from rllib_prefvec.constants import PSI, PSI_TARGET_NEXT, QF_PREDS
 from rllib_prefvec.gpi import gpi_actions
-from rllib_prefvec.algorithm.successor_features_module import SuccessorFeaturesTorchModule
+from rllib_prefvec.algorithm.successor_features_module import SPARSE_INPUT_MAX_DENSITY, SuccessorFeaturesTorchModule
 
 OBS, A, D, K = 6, 3, 2, 4
 
@@ -210,6 +210,33 @@ def test_acting_follows_every_weight_change_while_it_reuses_the_parameter_views(
     for parameter in module.psi_net.parameters():  # new storage, as `to()` or an assigning load would give
         parameter.data = torch.randn_like(parameter)
     acts_like_a_fresh_forward()
+
+
+@pytest.mark.parametrize("network", ["per_feature", "shared"])
+def test_gpi_on_one_sparse_observation_reads_only_the_weight_rows_of_its_nonzero_entries(network):
+    module = make_module(output_activation="linear", network=network)
+    module.start_task(1, [-3.0, 1.0])
+    module.start_task(2, [-9.0, 1.0])
+    sparse_count = int(SPARSE_INPUT_MAX_DENSITY * OBS)
+    assert sparse_count >= 1
+    obs = torch.zeros(1, OBS)
+    obs[0, 1:1 + sparse_count] = torch.rand(sparse_count) + 0.5
+    denser = obs.clone()
+    denser[0, 0] = 1.0  # one non-zero entry more than the sparse path takes
+    with torch.no_grad():
+        module.psi_net.weights[0].add_(torch.randn_like(module.psi_net.weights[0]))  # heads differ
+    # The reference reads every row; then the rows of entries zero in both observations become
+    # NaN, which a dense product carries into ψ (0·NaN = NaN) and GPI refuses.
+    heads = torch.stack([reference_psi(module, obs, k) for k in range(3)])
+    with torch.no_grad():
+        module.psi_net.weights[0][:, denser[0] == 0] = float("nan")
+    psi = module._psi_from(module.psi_net, obs, slice(0, 3), sparse_input=True)
+    torch.testing.assert_close(psi, heads, rtol=1e-6, atol=1e-6)
+    assert torch.equal(module.forward_inference({Columns.OBS: obs})[Columns.ACTIONS], gpi_actions(heads, module.target_preference))
+    # A denser observation, and a batch of more than one, take the dense product and meet the NaN rows.
+    for dense_input in (denser, obs.expand(2, OBS)):
+        with pytest.raises(ValueError, match="psi must be finite"):
+            module.forward_inference({Columns.OBS: dense_input})
 
 
 def reference_target_psi(module, obs, head):

@@ -83,13 +83,28 @@ class StackedMLP(nn.Module):
             parameter[destination].copy_(parameter[source])
 
 
-def apply_layers(layers: Sequence[Tuple[torch.Tensor, torch.Tensor]], x: torch.Tensor) -> torch.Tensor:
-    """The stacked MLPs of ``layers`` (from :meth:`StackedMLP.layers`) on ``x`` (B, in): (H, B, out)."""
-    hidden = x.unsqueeze(0).expand(layers[0][1].shape[0], *x.shape)
-    for layer, (bias, weight) in enumerate(layers):
-        hidden = torch.baddbmm(bias, hidden, weight)
-        if layer < len(layers) - 1:
-            hidden = torch.relu(hidden)
+# Largest share of non-zero inputs for which the first layer reads only their weight rows.
+SPARSE_INPUT_MAX_DENSITY = 0.25
+
+
+def apply_layers(layers: Sequence[Tuple[torch.Tensor, torch.Tensor]], x: torch.Tensor, *,
+                 sparse_input: bool = False) -> torch.Tensor:
+    """The stacked MLPs of ``layers`` (from :meth:`StackedMLP.layers`) on ``x`` (B, in): (H, B, out).
+
+    ``sparse_input``: for one observation (B = 1) with at most ``SPARSE_INPUT_MAX_DENSITY`` of its
+    entries non-zero, the first layer multiplies only those entries with their weight rows. It is
+    the same sum without its zero terms (GridWorld's planes: 11 non-zero of 300), so it can differ
+    from the dense product in the last bit; over many heads the dense product reads weights of
+    about the L2 cache's size for nothing.
+    """
+    (bias, weight), rest = layers[0], layers[1:]
+    if sparse_input and x.shape[0] == 1:
+        nonzero = x[0].nonzero().squeeze(1)
+        if nonzero.numel() <= SPARSE_INPUT_MAX_DENSITY * x.shape[1]:
+            x, weight = x[:, nonzero], weight.index_select(1, nonzero)
+    hidden = torch.baddbmm(bias, x.unsqueeze(0).expand(weight.shape[0], *x.shape), weight)
+    for bias, weight in rest:
+        hidden = torch.baddbmm(bias, torch.relu(hidden), weight)
     return hidden
 
 
@@ -146,13 +161,13 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
 
     # Successor features.
     def _psi_from(self, net: StackedMLP, obs: torch.Tensor, heads: slice | int, *,
-                  reuse_views: bool = False, layers: List[Tuple[torch.Tensor, torch.Tensor]] | None = None
-                  ) -> torch.Tensor:
+                  reuse_views: bool = False, layers: List[Tuple[torch.Tensor, torch.Tensor]] | None = None,
+                  sparse_input: bool = False) -> torch.Tensor:
         """ψ of the tasks ``heads`` (a slice: (K', B, A, d); one index: (B, A, d)).
 
         ``reuse_views`` (acting under ``no_grad`` only) takes the online layers from
         :meth:`_acting_layers` instead of slicing the parameters again; ``layers``, when given,
-        are those heads' layers (``net`` is then not read).
+        are those heads' layers (``net`` is then not read); ``sparse_input``: see :func:`apply_layers`.
         """
         tasks = slice(heads, heads + 1) if isinstance(heads, int) else heads
         start, stop, _ = tasks.indices(self.num_tasks)
@@ -160,7 +175,7 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
         rows = slice(start * n, stop * n)
         if layers is None:
             layers = self._acting_layers(rows) if reuse_views else net.layers(rows)
-        out = apply_layers(layers, obs.reshape(obs.shape[0], -1).float())  # (K'·n, B, out)
+        out = apply_layers(layers, obs.reshape(obs.shape[0], -1).float(), sparse_input=sparse_input)  # (K'·n, B, out)
         batch = out.shape[1]
         if self.network == "per_feature":  # (K'·d, B, A) -> (K', B, A, d)
             out = out.reshape(stop - start, self.num_features, batch, self.num_actions).permute(0, 2, 3, 1)
@@ -202,10 +217,15 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
         task, n = int(self.active_task), self.nets_per_task
         return slice(task * n, (task + 1) * n)
 
+    @torch.no_grad()
     def gpi_actions(self, obs: torch.Tensor, w: torch.Tensor | None = None) -> torch.Tensor:
-        """GPI actions over heads 0..active under ``w`` (default ``w_T``; any w is GPE, Eq. 4)."""
+        """GPI actions over heads 0..active under ``w`` (default ``w_T``; any w is GPE, Eq. 4).
+
+        One observation at a time (an env runner acting) with few non-zero entries reads only
+        their first-layer weight rows, so that the cost hardly grows with the number of heads.
+        """
         heads = slice(0, int(self.active_task) + 1)
-        psi = self._psi_from(self.psi_net, obs, heads)
+        psi = self._psi_from(self.psi_net, obs, heads, reuse_views=True, sparse_input=True)
         return gpi_actions(psi, self.target_preference if w is None else w)
 
     # RLlib forward passes. The module has no dropout or batch norm, so acting needs neither
@@ -219,11 +239,8 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
         return self._forward_exploration(batch, **kwargs)
 
     @override(RLModule)
-    @torch.no_grad()
     def _forward_inference(self, batch: Dict[str, Any], **kwargs) -> Dict[str, Any]:
-        heads = slice(0, int(self.active_task) + 1)
-        psi = self._psi_from(self.psi_net, batch[Columns.OBS], heads, reuse_views=True)
-        return {Columns.ACTIONS: gpi_actions(psi, self.target_preference)}
+        return {Columns.ACTIONS: self.gpi_actions(batch[Columns.OBS])}  # under no_grad
 
     @override(RLModule)
     @torch.no_grad()
