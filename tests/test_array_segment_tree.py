@@ -44,6 +44,20 @@ def test_a_batched_update_equals_one_assignment_after_the_other_with_repeats():
     assert np.array_equal(array_min.value, np.array(rllib_min.value))
 
 
+@pytest.mark.parametrize("count", [1, 3, 16, 40, 300])  # near the root, few or most nodes of a level change
+def test_batched_updates_of_any_size_equal_rllibs_assignments(count):
+    rng = np.random.default_rng(count)
+    rllib_sum, rllib_min, array_sum, array_min = filled_trees(rng)
+    indices, values = rng.integers(CAPACITY, size=count), rng.exponential(size=count)
+    for idx, value in zip(indices.tolist(), values.tolist()):
+        rllib_sum[idx] = value
+        rllib_min[idx] = value
+    array_sum.set_leaves(indices, values)
+    array_min.set_leaves(indices, values)
+    assert np.array_equal(array_sum.value, np.array(rllib_sum.value))
+    assert np.array_equal(array_min.value, np.array(rllib_min.value))
+
+
 def test_a_batched_prefix_sum_search_finds_what_rllibs_scalar_search_finds():
     rllib_sum, _, array_sum, _ = filled_trees(np.random.default_rng(2))
     total = rllib_sum.sum()

@@ -53,10 +53,18 @@ class _ArrayStorage:
         last = len(indices) - 1 - np.unique(indices[::-1], return_index=True)[1]
         nodes = indices[last] + self.capacity  # sorted, as np.unique returns them
         self.value[nodes] = np.asarray(values, dtype=np.float64)[last]
-        while nodes[0] > 1:  # every leaf is at the same depth, so each step is one level up
-            nodes = nodes >> 1  # still sorted, so equal parents are neighbours
-            nodes = nodes[np.concatenate(([True], nodes[1:] != nodes[:-1]))]
-            self.value[nodes] = self._combine(self.value[2 * nodes], self.value[2 * nodes + 1])
+        level = self.capacity  # first node of the depth `nodes` are at: every leaf is at the same depth
+        while level > 1:
+            if level <= 4 * len(nodes):
+                # Near the root most nodes of a level change: recomputing the whole level is cheaper
+                # than finding them, and gives the same values (each node is its children's combination).
+                self.value[level // 2:level] = self._combine(self.value[level:2 * level:2],
+                                                             self.value[level + 1:2 * level:2])
+            else:
+                nodes = nodes >> 1  # still sorted, so equal parents are neighbours
+                nodes = nodes[np.concatenate(([True], nodes[1:] != nodes[:-1]))]
+                self.value[nodes] = self._combine(self.value[2 * nodes], self.value[2 * nodes + 1])
+            level >>= 1
 
     def get_state(self) -> np.ndarray:
         return self.value
