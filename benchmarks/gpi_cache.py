@@ -1,10 +1,13 @@
-"""Why GPI over 8 heads costs more than its arithmetic at batch 1: the weights push the rest out of the cache.
+"""Why a dense GPI product over 8 heads costs more than its arithmetic at batch 1: the weights push the rest out of the cache.
 
 At batch 1 the per-feature ψ network's first layer is 2·K stacked 300×64 float32 matrices:
 150 KiB for one head, 1.2 MiB for eight, against a core's L2 cache (2 MiB where
 docs/performance.md measured it). Reading them evicts what the interpreter and torch's
 dispatcher keep in the cache, so the other steps of a call slow down too, although their work
 does not depend on K.
+The observation is uniform noise, so every call takes the dense product: GridWorld's own
+observations (11 non-zero entries of 300) read only their rows at batch 1, which is what
+``throughput.py`` times.
 This script times the one-head GPI call (the same work every time) with an unrelated buffer read
 (``sum()``, untimed) before each call: none, the size of the one-head first layer, of the
 eight-head one, and twice L2; and then the eight-head call itself. Best of ``--blocks`` blocks of
