@@ -94,8 +94,8 @@ def apply_layers(layers: Sequence[Tuple[torch.Tensor, torch.Tensor]], x: torch.T
     ``sparse_input``: for one observation (B = 1) with at most ``SPARSE_INPUT_MAX_DENSITY`` of its
     entries non-zero, the first layer multiplies only those entries with their weight rows. It is
     the same sum without its zero terms (GridWorld's planes: 11 non-zero of 300), so it can differ
-    from the dense product in the last bit; over many heads the dense product reads weights of
-    about the L2 cache's size for nothing.
+    from the dense product in the last bit; over many heads the dense product reads over a MiB
+    of weights (about half of an L2 cache) mostly to multiply them by zero.
     """
     (bias, weight), rest = layers[0], layers[1:]
     if sparse_input and x.shape[0] == 1:
