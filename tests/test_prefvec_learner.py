@@ -478,14 +478,25 @@ def test_clipping_by_value_on_the_active_rows_steps_exactly_as_rllibs_clip_of_th
 
 def test_consecutive_minibatches_are_rllibs_minibatches_and_step_aside_where_rllib_would_do_more():
     rows = torch.arange(40 * 3, dtype=torch.float32).reshape(40, 3)
-    batch = MultiAgentBatch({DEFAULT_MODULE_ID: SampleBatch({Columns.OBS: rows, Columns.ACTIONS: torch.arange(40)})}, 40)
+    columns = SampleBatch({Columns.OBS: rows, Columns.ACTIONS: torch.arange(40)}, _is_training=True, _num_grad_updates=3)
+    batch = MultiAgentBatch({DEFAULT_MODULE_ID: columns}, 40)
     stock = list(MiniBatchCyclicIterator(batch, minibatch_size=8, shuffle_batch_per_epoch=False))
     ours = list(consecutive_minibatches(MiniBatchCyclicIterator(batch, minibatch_size=8, shuffle_batch_per_epoch=False)))
     assert len(ours) == len(stock) == 5
-    for mine, theirs in zip(ours, stock):
+    for start, (mine, theirs) in zip(range(0, 40, 8), zip(ours, stock)):
         assert mine.env_steps() == theirs.env_steps()
+        mine, theirs, sliced = mine[DEFAULT_MODULE_ID], theirs[DEFAULT_MODULE_ID], columns[start:start + 8]
+        assert type(mine) is SampleBatch and set(mine) == set(theirs) == set(sliced) and len(mine) == len(theirs) == 8
+        # The flags of RLlib's slicing (its iterator's concatenation resets `is_training`).
+        assert (mine.is_training, mine.time_major, mine.num_grad_updates, mine.zero_padded) == (
+            sliced.is_training, sliced.time_major, sliced.num_grad_updates, sliced.zero_padded) == (True, None, 3, False)
         for column in (Columns.OBS, Columns.ACTIONS):
-            assert torch.equal(mine[DEFAULT_MODULE_ID][column], theirs[DEFAULT_MODULE_ID][column])
+            assert torch.equal(mine[column], theirs[column])
+            assert mine[column].data_ptr() == sliced[column].data_ptr()  # views, as RLlib's slices are
+    with_sequences = MultiAgentBatch({DEFAULT_MODULE_ID: SampleBatch(
+        {Columns.OBS: rows, SampleBatch.SEQ_LENS: torch.full((5,), 8)})}, 40)
+    assert consecutive_minibatches(MiniBatchCyclicIterator(with_sequences, minibatch_size=8,
+                                                           shuffle_batch_per_epoch=False)) is None
     assert consecutive_minibatches(MiniBatchCyclicIterator(batch, minibatch_size=6, shuffle_batch_per_epoch=False)) is None
     assert consecutive_minibatches(MiniBatchCyclicIterator(batch, minibatch_size=8, num_epochs=2,
                                                            shuffle_batch_per_epoch=False)) is None

@@ -29,7 +29,7 @@ from ray.rllib.core.learner.learner import Learner
 from ray.rllib.core.learner.torch.torch_learner import TorchLearner
 from ray.rllib.core.learner.utils import update_target_network
 from ray.rllib.core.rl_module.apis import TargetNetworkAPI
-from ray.rllib.policy.sample_batch import MultiAgentBatch
+from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
 from ray.rllib.utils.annotations import override
 from ray.rllib.utils.minibatch_utils import MiniBatchCyclicIterator
 from ray.rllib.utils.metrics import (
@@ -88,14 +88,24 @@ def consecutive_minibatches(iterator: MiniBatchCyclicIterator) -> Optional[Itera
     batch, size = iterator._batch, iterator._minibatch_size
     lengths = {len(module_batch) for module_batch in batch.policy_batches.values()}
     if (iterator._shuffle_batch_per_epoch or len(lengths) != 1 or not size
-            or any(module_batch._slice_seq_lens_in_B for module_batch in batch.policy_batches.values())):
+            or any(module_batch._slice_seq_lens_in_B or SampleBatch.SEQ_LENS in module_batch
+                   for module_batch in batch.policy_batches.values())):
         return None
     (length,) = lengths
     if length % size or iterator._num_total_minibatches != length // size:
         return None
-    return (MultiAgentBatch({module_id: module_batch[start:start + size]
+    return (MultiAgentBatch({module_id: row_slice(module_batch, start, start + size)
                              for module_id, module_batch in batch.policy_batches.items()}, len(batch))
             for start in range(0, length, size))
+
+
+def row_slice(batch: SampleBatch, start: int, stop: int) -> SampleBatch:
+    """``batch[start:stop]`` for a batch without sequences, as views of its columns.
+
+    RLlib's slicing builds the new batch twice (once inside ``dm-tree``'s map, once from its result).
+    """
+    return SampleBatch({key: value[start:stop] for key, value in batch.items()}, _is_training=batch.is_training,
+                       _time_major=batch.time_major, _num_grad_updates=batch.num_grad_updates)
 
 
 class PrefVeCTorchLearner(TorchLearner):
@@ -240,7 +250,10 @@ class PrefVeCTorchLearner(TorchLearner):
         """
         rows = self.module[DEFAULT_MODULE_ID].unwrapped().active_rows()
         grads = [grad[rows] for grad in gradients_dict.values() if grad is not None]
-        return bool(torch.nn.utils.get_total_norm(grads).isfinite())
+        if not grads:
+            return True
+        # torch's `get_total_norm` on one device and dtype, without its grouping of the tensors by both.
+        return bool(torch.linalg.vector_norm(torch.stack(torch._foreach_norm(grads))).isfinite())
 
     @override(TorchLearner)
     def _get_clip_function(self) -> Callable:
