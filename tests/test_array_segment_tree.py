@@ -30,10 +30,9 @@ def test_scalar_assignments_build_exactly_rllibs_trees():
     assert array_sum.sum(3, 17) == rllib_sum.sum(3, 17)  # partial ranges use RLlib's reduce
 
 
-def test_a_batched_update_equals_one_assignment_after_the_other_with_repeats():
-    rng = np.random.default_rng(1)
+def assert_batched_update_is_rllibs_assignments(rng, indices):
+    """``set_leaves(indices, values)`` leaves both trees exactly as RLlib's one-by-one assignments do."""
     rllib_sum, rllib_min, array_sum, array_min = filled_trees(rng)
-    indices = np.array([5, 9, 5, 40, 9, 9, 63, 0])  # 5 and 9 repeat: the last value must win
     values = rng.exponential(size=len(indices))
     for idx, value in zip(indices.tolist(), values.tolist()):
         rllib_sum[idx] = value
@@ -44,18 +43,15 @@ def test_a_batched_update_equals_one_assignment_after_the_other_with_repeats():
     assert np.array_equal(array_min.value, np.array(rllib_min.value))
 
 
+def test_a_batched_update_equals_one_assignment_after_the_other_with_repeats():
+    # 5 and 9 repeat: the last value must win.
+    assert_batched_update_is_rllibs_assignments(np.random.default_rng(1), np.array([5, 9, 5, 40, 9, 9, 63, 0]))
+
+
 @pytest.mark.parametrize("count", [1, 3, 16, 40, 300])  # near the root, few or most nodes of a level change
 def test_batched_updates_of_any_size_equal_rllibs_assignments(count):
     rng = np.random.default_rng(count)
-    rllib_sum, rllib_min, array_sum, array_min = filled_trees(rng)
-    indices, values = rng.integers(CAPACITY, size=count), rng.exponential(size=count)
-    for idx, value in zip(indices.tolist(), values.tolist()):
-        rllib_sum[idx] = value
-        rllib_min[idx] = value
-    array_sum.set_leaves(indices, values)
-    array_min.set_leaves(indices, values)
-    assert np.array_equal(array_sum.value, np.array(rllib_sum.value))
-    assert np.array_equal(array_min.value, np.array(rllib_min.value))
+    assert_batched_update_is_rllibs_assignments(rng, rng.integers(CAPACITY, size=count))
 
 
 def test_a_batched_prefix_sum_search_finds_what_rllibs_scalar_search_finds():
