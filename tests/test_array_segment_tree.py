@@ -54,10 +54,17 @@ def test_batched_updates_of_any_size_equal_rllibs_assignments(count):
     assert_batched_update_is_rllibs_assignments(rng, rng.integers(CAPACITY, size=count))
 
 
+def test_a_run_of_new_neighbouring_leaves_equals_rllibs_assignments():
+    # What `add` writes: consecutive tree indices, whose paths soon merge into one.
+    assert_batched_update_is_rllibs_assignments(np.random.default_rng(4), np.arange(37, 53))
+
+
 def test_a_batched_prefix_sum_search_finds_what_rllibs_scalar_search_finds():
     rllib_sum, _, array_sum, _ = filled_trees(np.random.default_rng(2))
     total = rllib_sum.sum()
-    prefixsums = np.concatenate([np.random.default_rng(3).random(500) * total, [0.0, total, total + 1e-6]])
+    # Also ties: a prefix sum equal to the left subtree's sum goes right, at the root and below it.
+    ties = [rllib_sum.value[2], rllib_sum.value[4], rllib_sum.value[2] + rllib_sum.value[6]]
+    prefixsums = np.concatenate([np.random.default_rng(3).random(500) * total, [0.0, total, total + 1e-6], ties])
     expected = [rllib_sum.find_prefixsum_idx(float(p)) for p in prefixsums]
     assert array_sum.find_prefixsum_idxs(prefixsums).tolist() == expected
     assert array_sum.find_prefixsum_idx(float(prefixsums[7])) == expected[7]

@@ -55,6 +55,14 @@ class _ArrayStorage:
         self.value[nodes] = np.asarray(values, dtype=np.float64)[last]
         level = self.capacity  # first node of the depth `nodes` are at: every leaf is at the same depth
         while level > 1:
+            if len(nodes) == 1:
+                # One path left to the root (a few neighbouring new leaves soon share one parent):
+                # node by node, with the same combination, ~1 µs a level against ~6 for the arrays.
+                value, combine, node = self.value, self._combine, int(nodes[0]) >> 1
+                while node >= 1:
+                    value[node] = combine(value[2 * node], value[2 * node + 1])
+                    node >>= 1
+                return
             if level <= 4 * len(nodes):
                 # Near the root most nodes of a level change: recomputing the whole level is cheaper
                 # than finding them, and gives the same values (each node is its children's combination).
@@ -94,10 +102,11 @@ class ArraySumSegmentTree(_ArrayStorage, SumSegmentTree):
         remaining = np.where(prefixsums >= total, total - 1e-5, np.asarray(prefixsums, dtype=np.float64))
         idx = np.ones(len(remaining), dtype=np.int64)
         for _ in range(int(np.log2(self.capacity))):  # every leaf is at the same depth
-            left = self.value[2 * idx]
-            go_left = left > remaining
-            remaining = np.where(go_left, remaining, remaining - left)
-            idx = np.where(go_left, 2 * idx, 2 * idx + 1)
+            idx <<= 1  # the left child
+            left = self.value[idx]
+            go_right = ~(left > remaining)  # RLlib's test, negated: a NaN goes right as there
+            np.subtract(remaining, left, out=remaining, where=go_right)
+            idx += go_right
         return idx - self.capacity
 
 
