@@ -57,7 +57,7 @@ class _ArrayStorage:
         while level > 1:
             if len(nodes) == 1:
                 # One path left to the root (a few neighbouring new leaves soon share one parent):
-                # node by node, with the same combination, ~1 µs a level against ~6 for the arrays.
+                # node by node, with the same combination: ~0.7 µs a level against ~4.5 for the arrays.
                 value, combine, node = self.value, self._combine, int(nodes[0]) >> 1
                 while node >= 1:
                     value[node] = combine(value[2 * node], value[2 * node + 1])
