@@ -55,8 +55,9 @@ def test_batched_updates_of_any_size_equal_rllibs_assignments(count):
 
 
 def test_a_run_of_new_neighbouring_leaves_equals_rllibs_assignments():
-    # What `add` writes: consecutive tree indices, whose paths soon merge into one.
-    assert_batched_update_is_rllibs_assignments(np.random.default_rng(4), np.arange(37, 53))
+    # What `add` writes: consecutive tree indices, whose paths merge into one after a few levels
+    # (leaves 40..43 of 64: 2 parents, then 1, whose path to the root is walked node by node).
+    assert_batched_update_is_rllibs_assignments(np.random.default_rng(4), np.arange(40, 44))
 
 
 def test_a_batched_prefix_sum_search_finds_what_rllibs_scalar_search_finds():

@@ -173,9 +173,9 @@ class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
         floored = np.maximum(np.asarray(priorities, dtype=np.float64), 1e-12)
         indices = np.asarray(self._last_sampled_indices, dtype=np.int64)
         assert ((indices >= 0) & (indices < self._sum_segment.capacity)).all()
-        priorities = floored**self._alpha
-        self._sum_segment.set_leaves(indices, priorities)
-        self._min_segment.set_leaves(indices, priorities)
+        leaf_values = floored**self._alpha
+        self._sum_segment.set_leaves(indices, leaf_values)
+        self._min_segment.set_leaves(indices, leaf_values)
         self._max_priority = max(self._max_priority, float(floored.max()))
         self._last_sampled_indices.clear()
 
