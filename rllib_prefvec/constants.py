@@ -20,5 +20,10 @@ CURRICULUM_CHANGED_FRACTION = "changed_fraction"
 
 CURRICULUM_MODES = ("dynamic", "static", "none")
 
+# The other settings' allowed values (PrefVeCConfig.curriculum / .training).
+AFTER_TARGET = ("repeat", "stop")
+STATE_SAMPLING = ("prioritized", "uniform")
+IS_WEIGHT_NORMALIZATIONS = ("batch_max", "buffer_min")
+
 # Result key of the sampled training batches' composition: replay/<feature>_fraction.
 REPLAY = "replay"

@@ -371,7 +371,10 @@ def test_each_iteration_logs_the_share_of_replayed_transitions_per_reward_featur
     assert result["replay"]["goal_fraction"] == pytest.approx(np.mean(phi[:, 1] != 0))
 
 
-def test_a_dynamic_switch_takes_the_published_rules_step_on_the_finished_heads_successor_features(two_cpu_ray):
+def test_a_dynamic_switch_takes_the_published_rules_step_on_the_finished_heads_successor_features(
+    two_cpu_ray, monkeypatch
+):
+    import rllib_prefvec.algorithm.prefvec as prefvec_algorithm
     from rllib_prefvec.curriculum import next_preference_published
 
     config = (
@@ -383,8 +386,9 @@ def test_a_dynamic_switch_takes_the_published_rules_step_on_the_finished_heads_s
     )
     algo = config.build_algo()
     states = []
-    sample = algo._sample_buffer_observations
-    algo._sample_buffer_observations = lambda n: states.append(sample(n)) or states[-1]
+    sample = prefvec_algorithm.uniform_observations
+    monkeypatch.setattr(prefvec_algorithm, "uniform_observations",
+                        lambda *args: states.append(sample(*args)) or states[-1])
     try:
         while algo.curriculum_state()["task"] == 0:
             algo.training_step()

@@ -322,17 +322,15 @@ def test_batch_max_importance_weights_keep_the_ratios_and_peak_at_one_per_miniba
 
 
 def test_uniform_curriculum_states_are_each_stored_transitions_start_state_once():
-    from types import SimpleNamespace
-
-    from rllib_prefvec.algorithm.prefvec import PrefVeC
+    from rllib_prefvec.algorithm.curriculum_states import uniform_observations
 
     buffer = PrioritizedEpisodeReplayBuffer(capacity=100)
     buffer.add([counter_episode(3), counter_episode(5), counter_episode(1)])
-    host = SimpleNamespace(local_replay_buffer=buffer, _rng=np.random.default_rng(0))
-    every = PrefVeC._sample_buffer_observations(host, max_states=100)
+    rng = np.random.default_rng(0)
+    every = uniform_observations(buffer, max_states=100, rng=rng)
     # CounterEnv's observation is the step count: transitions start at s_0..s_{n-1}, never at s_n.
     assert sorted(every[:, 0].tolist()) == sorted([0, 1, 2] + [0, 1, 2, 3, 4] + [0])
-    some = PrefVeC._sample_buffer_observations(host, max_states=4)
+    some = uniform_observations(buffer, max_states=4, rng=rng)
     assert some.shape[0] == 4 and set(some[:, 0].tolist()) <= {0, 1, 2, 3, 4}
 
 

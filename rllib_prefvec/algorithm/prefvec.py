@@ -23,7 +23,6 @@ from __future__ import annotations
 import warnings
 from typing import Any, Dict, List, Optional, Sequence
 
-import gymnasium as gym
 import numpy as np
 from ray.rllib.algorithms.algorithm_config import NotProvided
 from ray.rllib.algorithms.dqn.dqn import DQN, DQNConfig
@@ -49,29 +48,23 @@ from ray.rllib.utils.metrics import (
 )
 from ray.rllib.utils.replay_buffers.utils import update_priorities_in_episode_replay_buffer
 from ray.rllib.utils.serialization import serialize_type
-from ray.tune.registry import ENV_CREATOR, _global_registry
 
 from rllib_prefvec import curriculum as imc
 from rllib_prefvec.algorithm.columnar_replay_buffer import ColumnarPrioritizedEpisodeReplayBuffer
-from rllib_prefvec.curriculum.schedule import CurriculumSchedule, changed_action_fraction
+from rllib_prefvec.algorithm.config_checks import check_prefvec_config
+from rllib_prefvec.algorithm.curriculum_states import prioritized_observations, uniform_observations
+from rllib_prefvec.algorithm.resumable_env_runner import ResumableEnvRunner
 from rllib_prefvec.constants import (
     CURRICULUM,
     CURRICULUM_CHANGED_FRACTION,
-    CURRICULUM_MODES,
     CURRICULUM_TASK,
     CURRICULUM_W,
     PHI,
     REPLAY,
 )
-from rllib_prefvec.envs.tune_registration import register_tune_envs
-from rllib_prefvec.gpi import PRIORITY_MODES
-from rllib_prefvec.algorithm.prefvec_loss import LOSS_REDUCTIONS, TD_LOSSES
-from rllib_prefvec.algorithm.resumable_env_runner import ResumableEnvRunner
-from rllib_prefvec.algorithm.successor_features_module import OUTPUT_ACTIVATIONS, PSI_NETWORKS
-
-AFTER_TARGET = ("repeat", "stop")
-STATE_SAMPLING = ("prioritized", "uniform")
-IS_WEIGHT_NORMALIZATIONS = ("batch_max", "buffer_min")
+from rllib_prefvec.curriculum.schedule import CurriculumSchedule, changed_action_fraction
+from rllib_prefvec.envs.tune_registration import read_env_contract, register_tune_envs
+from rllib_prefvec.replay_ratio import updates_to_make
 
 register_tune_envs()  # so `.environment("prefvec/GridWorld-v0")` works inside Ray workers
 
@@ -288,31 +281,9 @@ class PrefVeCConfig(DQNConfig):
     # What the curriculum resolves to.
     def env_contract(self) -> Dict[str, Any]:
         """``feature_names`` and ``target_preference`` of the configured env (built once, then closed)."""
-        if getattr(self, "_env_contract", None) is not None:
-            return self._env_contract
-        if self.env is None:
-            raise ValueError("PrefVeCConfig needs an env: call .environment('prefvec/GridWorld-v0') or similar")
-        if isinstance(self.env, str) and _global_registry.contains(ENV_CREATOR, self.env):
-            env = _global_registry.get(ENV_CREATOR, self.env)(dict(self.env_config))
-        elif isinstance(self.env, str):
-            env = gym.make(self.env, **dict(self.env_config))
-        else:
-            env = self.env(dict(self.env_config))
-        try:
-            base = env.unwrapped
-            missing = [a for a in ("feature_names", "target_preference") if not hasattr(base, a)]
-            if missing:
-                raise ValueError(
-                    f"env {self.env!r} lacks {missing}: PrefVeC needs the env contract of docs/design.md "
-                    "(info['phi'], feature_names, target_preference)"
-                )
-            return {
-                "feature_names": tuple(base.feature_names),
-                "target_preference": [float(x) for x in np.asarray(base.target_preference)],
-                "feature_max_discounted_sum": getattr(base, "feature_max_discounted_sum", None),
-            }
-        finally:
-            env.close()
+        if getattr(self, "_env_contract", None) is None:
+            return read_env_contract(self.env, self.env_config)
+        return self._env_contract
 
     def resolved_target_preference(self) -> np.ndarray:
         """w_T: the configured one, else the env's."""
@@ -341,98 +312,9 @@ class PrefVeCConfig(DQNConfig):
     @override(DQNConfig)
     def validate(self) -> None:
         # Ours first: DQN's checks build the model config, which needs a valid curriculum.
-        self._validate_prefvec()
+        check_prefvec_config(self)
         self._env_contract = self.env_contract()
         super().validate()
-
-    def _validate_prefvec(self) -> None:
-        def fail(message: str):
-            raise ValueError(f"PrefVeCConfig: {message}")
-
-        if self.curriculum_mode not in CURRICULUM_MODES:
-            fail(f"curriculum(mode=...) must be one of {CURRICULUM_MODES}; got {self.curriculum_mode!r}")
-        if not (isinstance(self.rho, (int, float)) and 0.0 < self.rho <= 1.0):
-            fail(f"curriculum(rho=...) must be in (0, 1]; got {self.rho!r} (the paper uses 0.1)")
-        if not (isinstance(self.max_tasks, int) and self.max_tasks >= 1):
-            fail(f"curriculum(max_tasks=...) must be an integer >= 1; got {self.max_tasks!r}")
-        if self.priority not in PRIORITY_MODES:
-            fail(f"curriculum(priority=...) must be one of {PRIORITY_MODES}; got {self.priority!r}")
-        if self.curriculum_mode == "static" and not self.preferences:
-            fail("mode='static' needs curriculum(preferences=[w_1, ..., w_T]), one row per task")
-        if not (isinstance(self.budget_episodes, int) and self.budget_episodes >= 1):
-            fail(
-                "curriculum(budget_episodes=...) must be a positive integer: the total budget that the "
-                f"tasks split (the paper: 20,000 for GridWorld); got {self.budget_episodes!r}"
-            )
-        if self.budget_episodes < self.num_tasks:
-            fail(f"curriculum(budget_episodes={self.budget_episodes}) must give each of the {self.num_tasks} tasks an episode")
-        if not (isinstance(self.curriculum_num_states, int) and self.curriculum_num_states >= 1):
-            fail(f"curriculum(num_states=...) must be an integer >= 1; got {self.curriculum_num_states!r}")
-        for value, allowed, where in (
-            (self.curriculum_rule, imc.RULES, "curriculum(rule=...)"),
-            (self.after_target, AFTER_TARGET, "curriculum(after_target=...)"),
-            (self.curriculum_state_sampling, STATE_SAMPLING, "curriculum(state_sampling=...)"),
-            (self.psi_network, PSI_NETWORKS, "training(psi_network=...)"),
-            (self.loss_reduction, LOSS_REDUCTIONS, "training(loss_reduction=...)"),
-            (self.is_weight_normalization, IS_WEIGHT_NORMALIZATIONS, "training(is_weight_normalization=...)"),
-        ):
-            if value not in allowed:
-                fail(f"{where} must be one of {allowed}; got {value!r}")
-        if not (isinstance(self.priority_epsilon, (int, float)) and self.priority_epsilon >= 0):
-            fail(f"training(priority_epsilon=...) must be a number >= 0; got {self.priority_epsilon!r}")
-        if self.n_step != 1:
-            fail(f"n_step must be 1 (PrefVeC's SF targets are one-step); got {self.n_step}")
-        if self.psi_output_activation not in OUTPUT_ACTIVATIONS:
-            fail(f"training(psi_output_activation=...) must be one of {OUTPUT_ACTIVATIONS}")
-        if self.td_loss not in TD_LOSSES:
-            fail(f"training(td_loss=...) must be one of {TD_LOSSES}; got {self.td_loss!r}")
-        if not (isinstance(self.updates_per_episode, (int, float)) and self.updates_per_episode > 0):
-            fail(f"training(updates_per_episode=...) must be > 0; got {self.updates_per_episode!r}")
-        if self.updates_per_env_step is not None and not self.updates_per_env_step > 0:
-            fail(f"training(updates_per_env_step=...) must be > 0 or None; got {self.updates_per_env_step!r}")
-        if not (isinstance(self.updates_per_learner_call, int) and self.updates_per_learner_call >= 1):
-            fail(f"training(updates_per_learner_call=...) must be an integer >= 1; got {self.updates_per_learner_call!r}")
-        for name in ("adam_amsgrad", "adam_fused", "truncation_is_terminal", "learning_starts_per_task",
-                     "catch_up_updates"):
-            value = getattr(self, name)
-            if not isinstance(value, (bool, np.bool_)):  # a string such as "false" would read as True
-                fail(f"training({name}=...) must be True or False; got {value!r}")
-        start, end, fraction = self.exploration_epsilon
-        if not (0 <= end <= 1 and 0 <= start <= 1 and 0 < fraction <= 1):
-            fail("training(exploration_epsilon=(start, end, fraction)) needs ε in [0, 1], fraction in (0, 1]")
-
-        contract = self.env_contract()
-        names, d = contract["feature_names"], len(contract["feature_names"])
-        target = np.asarray(self.resolved_target_preference(), dtype=np.float64)
-        if target.shape != (d,):
-            fail(f"target_preference must have one weight per reward feature {names} (length {d}); got {target.tolist()}")
-        if not np.all(np.isfinite(target)):
-            fail(f"target_preference must be finite; got {target.tolist()}")
-        if not np.any(target):
-            fail("target_preference must not be all zeros: there would be nothing to learn")
-        if self.curriculum_mode == "static":
-            self._validate_static_list(target, names, fail)
-        if self.psi_output_activation == "sigmoid":
-            bounds = contract["feature_max_discounted_sum"]
-            if bounds is None or any(b > 1.0 for b in bounds):
-                message = (
-                    "psi_output_activation='sigmoid' keeps every ψ in [0, 1], but the env does not promise "
-                    f"that each feature's discounted sum stays at most 1 (feature_max_discounted_sum={bounds}); "
-                    "use .training(psi_output_activation='linear') for features that accumulate"
-                )
-                warnings.warn(message, stacklevel=3)
-
-    def _validate_static_list(self, target: np.ndarray, names, fail) -> None:
-        if self.preferences is None or len(self.preferences) == 0:
-            fail("mode='static' needs curriculum(preferences=[w_1, ..., w_T]), one row per task")
-        rows = [np.asarray(row, dtype=np.float64) for row in self.preferences]
-        for i, row in enumerate(rows):
-            if row.shape != target.shape:
-                fail(f"static preference {i} must have {len(names)} weights {names}; got {row.tolist()}")
-            if not np.all(np.isfinite(row)):
-                fail(f"static preference {i} must be finite; got {row.tolist()}")
-        if not np.array_equal(rows[-1], target):
-            fail(f"the static list must end at w_T = {target.tolist()}; it ends at {rows[-1].tolist()}")
 
     @property
     @override(DQNConfig)
@@ -532,23 +414,14 @@ class PrefVeC(DQN):
             owed = config.updates_per_episode * new_episodes
         else:
             owed = config.updates_per_env_step * new_steps
-        if can_learn or config.catch_up_updates:
-            counters["update_credit"] += owed  # with catch-up, also what is owed while waiting
-        if can_learn:
-            # With catch-up, the owed updates are made at up to twice the normal rate; only the
-            # allowance's fraction of an update carries over, so fractional rates still add up.
-            if config.catch_up_updates:
-                counters["catch_up_allowance"] += 2.0 * owed
-            else:
-                counters["catch_up_allowance"] = counters["update_credit"]
-            to_do = int(min(counters["update_credit"], counters["catch_up_allowance"]))
-            counters["update_credit"] -= to_do
-            counters["catch_up_allowance"] = (counters["catch_up_allowance"] - to_do) % 1.0
-            while to_do > 0:
-                num_updates = min(to_do, config.updates_per_learner_call)
-                self._learn(num_updates, env_steps)
-                counters["updates_in_task"] += num_updates
-                to_do -= num_updates
+        to_do, counters["update_credit"], counters["catch_up_allowance"] = updates_to_make(
+            owed, can_learn, counters["update_credit"], counters["catch_up_allowance"], config.catch_up_updates
+        )
+        while to_do > 0:
+            num_updates = min(to_do, config.updates_per_learner_call)
+            self._learn(num_updates, env_steps)
+            counters["updates_in_task"] += num_updates
+            to_do -= num_updates
 
         if self.schedule.due(episodes_total):
             self._switch_task(episodes_total)
@@ -624,9 +497,9 @@ class PrefVeC(DQN):
         if self.config.curriculum_state_sampling == "prioritized" and isinstance(
             self.local_replay_buffer, ColumnarPrioritizedEpisodeReplayBuffer
         ):
-            observations = self._sample_prioritized_observations(self.config.curriculum_num_states)
+            observations = prioritized_observations(self.local_replay_buffer, self.config.curriculum_num_states)
         else:
-            observations = self._sample_buffer_observations(self.config.curriculum_num_states)
+            observations = uniform_observations(self.local_replay_buffer, self.config.curriculum_num_states, self._rng)
         psi = None
         if len(observations):
             psi = self._on_learners(lambda learner, obs=observations: learner.active_psi(obs))[0]
@@ -666,34 +539,6 @@ class PrefVeC(DQN):
         buffer = self._create_local_replay_buffer_if_necessary(self.config)
         buffer.rng = np.random.default_rng(self._rng.integers(2**63))
         return buffer
-
-    def _sample_prioritized_observations(self, max_states: int) -> np.ndarray:
-        """Observations of ``min(max_states, stored)`` transitions drawn by replay priority (published).
-
-        Only called on the finished task's buffer, which is replaced right after, so the reset of
-        the indices the next priority update relies on does not matter.
-        """
-        count = min(max_states, self.local_replay_buffer.get_num_timesteps())
-        if count == 0:
-            return np.zeros((0,), dtype=np.float32)
-        return self.local_replay_buffer.sample_transitions(num_items=count)[SampleBatch.OBS]
-
-    def _sample_buffer_observations(self, max_states: int) -> np.ndarray:
-        """Observations of up to ``max_states`` timesteps drawn uniformly from the replay buffer.
-
-        Reads the stored episodes directly: ``sample()`` is prioritized and would reset the
-        indices that the next priority update relies on.
-        """
-        episodes = list(self.local_replay_buffer.episodes)
-        lengths = np.array([len(episode) for episode in episodes])
-        ends = np.cumsum(lengths)
-        count = min(max_states, int(ends[-1])) if len(ends) else 0
-        if count == 0:
-            return np.zeros((0,), dtype=np.float32)
-        flat = self._rng.choice(int(ends[-1]), size=count, replace=False)
-        which = np.searchsorted(ends, flat, side="right")
-        offsets = flat - (ends[which] - lengths[which])
-        return np.stack([np.asarray(episodes[e].get_observations(int(t)), dtype=np.float32) for e, t in zip(which, offsets)])
 
     def _on_learners(self, func) -> List[Any]:
         """``func(learner)`` on every learner (local or remote); raises the first error."""

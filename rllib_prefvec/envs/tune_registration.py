@@ -7,6 +7,8 @@ the package (which registers the ids) before calling ``gym.make``.
 A remote env runner whose env raises is killed by RLlib (``sys.exit(1)``), and the trial's error
 then only says the actor died. With ``error_dir`` set, the creator wraps the env so that the env's
 own traceback is written there first, where the harness finds it and reports it with the failure.
+
+``read_env_contract`` builds an env the way RLlib would and reads the contract PrefVeC needs.
 """
 
 from __future__ import annotations
@@ -15,10 +17,11 @@ import os
 import socket
 import traceback
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import gymnasium as gym
-from ray.tune.registry import register_env
+import numpy as np
+from ray.tune.registry import ENV_CREATOR, _global_registry, register_env
 
 from rllib_prefvec.envs import GRIDWORLD_ID, INTERSECTION_ID, MERGE_ID
 from rllib_prefvec.envs.time_limit import make_with_time_limit
@@ -73,6 +76,39 @@ def register_tune_envs() -> None:
     """Register every env of this package with Tune."""
     for gym_id in PREFVEC_ENV_IDS:
         register_tune_env(gym_id)
+
+
+def read_env_contract(env: str | Callable[[dict], gym.Env] | None, env_config: dict[str, Any]) -> dict[str, Any]:
+    """The env's ``feature_names``, ``target_preference`` and ``feature_max_discounted_sum``.
+
+    Args:
+        env: what ``AlgorithmConfig.environment(env=...)`` names: a Tune-registered id, a
+            gymnasium id, or a creator taking the env config.
+        env_config: the config the env is built with; the env is closed once read.
+    """
+    if env is None:
+        raise ValueError("PrefVeCConfig needs an env: call .environment('prefvec/GridWorld-v0') or similar")
+    if isinstance(env, str) and _global_registry.contains(ENV_CREATOR, env):
+        instance = _global_registry.get(ENV_CREATOR, env)(dict(env_config))
+    elif isinstance(env, str):
+        instance = gym.make(env, **dict(env_config))
+    else:
+        instance = env(dict(env_config))
+    try:
+        base = instance.unwrapped
+        missing = [a for a in ("feature_names", "target_preference") if not hasattr(base, a)]
+        if missing:
+            raise ValueError(
+                f"env {env!r} lacks {missing}: PrefVeC needs the env contract of docs/design.md "
+                "(info['phi'], feature_names, target_preference)"
+            )
+        return {
+            "feature_names": tuple(base.feature_names),
+            "target_preference": [float(x) for x in np.asarray(base.target_preference)],
+            "feature_max_discounted_sum": getattr(base, "feature_max_discounted_sum", None),
+        }
+    finally:
+        instance.close()
 
 
 def read_env_errors(error_dir: str | os.PathLike) -> list[str]:
