@@ -7,7 +7,7 @@ from scipy.stats import chisquare
 
 from rllib_prefvec.algorithm.array_segment_tree import ArrayMinSegmentTree, ArraySumSegmentTree
 from rllib_prefvec.algorithm.columnar_replay_buffer import ColumnarPrioritizedEpisodeReplayBuffer
-from tests.test_prefvec_learner import random_chain_episodes
+from tests.episodes import random_chain_episodes
 
 CAPACITY = 64
 

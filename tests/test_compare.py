@@ -140,7 +140,6 @@ def test_an_interrupted_comparison_resumes_without_redoing_finished_trials(tmp_p
 def test_a_resumed_prefvec_trial_continues_its_task_epsilon_buffer_and_evaluation_schedule(tmp_path):
     import numpy as np
     import ray
-    import torch
     from ray.rllib.core import DEFAULT_MODULE_ID
 
     from rllib_prefvec.harness.compare import restore_trial, save_trial

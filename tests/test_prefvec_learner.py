@@ -1,4 +1,4 @@
-"""PrefVeC's learner: phi alignment through RLlib's replay buffer, frozen heads, task switches."""
+"""PrefVeC's learner: phi alignment through RLlib's replay buffer, frozen heads, task switches, its update's exactness."""
 
 import functools
 
@@ -12,7 +12,6 @@ from ray.rllib.connectors.learner.add_next_observations_from_episodes_to_train_b
 from ray.rllib.core import DEFAULT_MODULE_ID
 from ray.rllib.core.columns import Columns
 from ray.rllib.core.learner.torch.torch_learner import TorchLearner
-from ray.rllib.env.single_agent_episode import SingleAgentEpisode
 from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
 from ray.rllib.utils.minibatch_utils import MiniBatchCyclicIterator
 from ray.rllib.utils.replay_buffers.prioritized_episode_buffer import PrioritizedEpisodeReplayBuffer
@@ -22,20 +21,8 @@ from ray.rllib.utils.torch_utils import clip_gradients
 from rllib_prefvec import PrefVeCConfig
 from rllib_prefvec.constants import PHI
 from rllib_prefvec.algorithm.prefvec_learner import AddPhiFromEpisodesToTrainBatch, consecutive_minibatches
-from tests.chain_env import CHAIN_ID, CounterEnv
-
-
-def counter_episode(length: int) -> SingleAgentEpisode:
-    """An episode recorded from CounterEnv exactly as an env runner records it."""
-    env = CounterEnv()
-    obs, info = env.reset(seed=0)
-    episode = SingleAgentEpisode(observation_space=env.observation_space, action_space=env.action_space)
-    episode.add_env_reset(observation=obs, infos=info)
-    for _ in range(length):
-        obs, reward, terminated, truncated, info = env.step(0)
-        episode.add_env_step(observation=obs, action=0, reward=reward, infos=info, terminated=terminated,
-                             truncated=truncated)
-    return episode
+from tests.chain_env import CHAIN_ID
+from tests.episodes import counter_episode, random_chain_episodes
 
 
 def test_phi_of_a_replayed_transition_is_the_info_of_the_step_out_of_s_t():
@@ -63,27 +50,6 @@ def build_learner(**curriculum):
     )
     config.validate()
     return config.build_learner(env=gym.make(CHAIN_ID))
-
-
-def random_chain_episodes(n=40, seed=0):
-    env = gym.make(CHAIN_ID)
-    rng = np.random.default_rng(seed)
-    episodes = []
-    for i in range(n):
-        obs, info = env.reset(seed=seed + i)
-        episode = SingleAgentEpisode(observation_space=env.observation_space, action_space=env.action_space)
-        episode.add_env_reset(observation=obs, infos=info)
-        done = False
-        while not done:
-            action = int(rng.integers(2))
-            obs, reward, terminated, truncated, info = env.step(action)
-            episode.add_env_step(observation=obs, action=action, reward=reward, infos=info,
-                                 terminated=terminated, truncated=truncated)
-            done = terminated or truncated
-        episodes.append(episode)
-    buffer = PrioritizedEpisodeReplayBuffer(capacity=1000)
-    buffer.add(episodes)
-    return buffer
 
 
 def head_parameters(learner, head):
@@ -204,41 +170,6 @@ def test_switch_task_syncs_the_target_network_and_sets_the_preference():
     assert learner.curriculum_state()["preferences"][1] == [-0.5, 1.0]
 
 
-
-def test_the_columnar_sampler_draws_exactly_what_rllibs_sample_and_connectors_give():
-    from rllib_prefvec.algorithm.columnar_replay_buffer import WEIGHTS, ColumnarPrioritizedEpisodeReplayBuffer
-
-    def filled_buffer():
-        buffer = ColumnarPrioritizedEpisodeReplayBuffer(capacity=1000, alpha=0.9)
-        buffer.rng = np.random.default_rng(7)  # both buffers draw the same random numbers
-        source = random_chain_episodes(n=30, seed=3)
-        buffer.add(list(source.episodes))
-        buffer.sample(num_items=50, n_step=1)  # give the transitions different priorities
-        buffer.update_priorities(np.linspace(0.01, 5.0, 50))
-        return buffer
-
-    episode_path, columnar = filled_buffer(), filled_buffer()
-    sampled = episode_path.sample(num_items=200, n_step=1, beta=0.6, include_infos=True)
-    batch = {}
-    for connector in (AddNextObservationsFromEpisodesToTrainBatch(), AddPhiFromEpisodesToTrainBatch()):
-        batch = connector(rl_module=None, batch=batch, episodes=sampled, explore=False, shared_data={})
-    columns = columnar.sample_transitions(num_items=200, beta=0.6)
-
-    def flat(per_episode):
-        return np.concatenate([np.stack(items) for items in per_episode.values()])
-
-    assert columnar._last_sampled_indices == episode_path._last_sampled_indices
-    np.testing.assert_array_equal(columns[Columns.OBS], [e.get_observations(0) for e in sampled])
-    np.testing.assert_array_equal(columns[Columns.NEXT_OBS], flat(batch[Columns.NEXT_OBS]))
-    np.testing.assert_array_equal(columns[PHI], flat(batch[PHI]))
-    np.testing.assert_array_equal(columns[Columns.ACTIONS], [e.get_actions(0) for e in sampled])
-    np.testing.assert_array_equal(columns[Columns.TERMINATEDS], [e.is_terminated for e in sampled])
-    np.testing.assert_array_equal(columns[Columns.TRUNCATEDS], [e.is_truncated for e in sampled])
-    np.testing.assert_allclose(columns[WEIGHTS], [e.get_extra_model_outputs("weights", 0) for e in sampled], rtol=1e-6)
-    assert columns[Columns.TERMINATEDS].any() and not columns[Columns.TERMINATEDS].all()
-    assert len(set(columns[WEIGHTS].tolist())) > 1  # priorities differ, so the IS weights do
-
-
 def test_minibatched_updates_return_priorities_in_the_sampled_order():
     from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
     from ray.rllib.utils.metrics import TD_ERROR_KEY
@@ -302,38 +233,6 @@ def test_the_optimizer_is_fused_adam_with_amsgrad_unless_configured_off():
         assert (optimizer.param_groups[0]["amsgrad"], optimizer.param_groups[0]["fused"]) == (amsgrad, fused)
 
 
-def test_batch_max_importance_weights_keep_the_ratios_and_peak_at_one_per_minibatch():
-    from rllib_prefvec.algorithm.columnar_replay_buffer import WEIGHTS, ColumnarPrioritizedEpisodeReplayBuffer
-
-    def sample(normalize_per):
-        buffer = ColumnarPrioritizedEpisodeReplayBuffer(capacity=1000, alpha=0.9)
-        buffer.add(list(random_chain_episodes(n=30).episodes))
-        buffer.rng = np.random.default_rng(0)
-        buffer.sample_transitions(num_items=40)
-        buffer.update_priorities(np.linspace(0.01, 3.0, 40))  # uneven priorities
-        return buffer.sample_transitions(num_items=48, beta=0.6, normalize_per=normalize_per)[WEIGHTS]
-
-    global_min, per_batch = sample(None), sample(16)
-    assert global_min.max() <= 1.0 + 1e-6
-    for start in range(0, 48, 16):
-        chunk, reference = per_batch[start:start + 16], global_min[start:start + 16]
-        assert chunk.max() == pytest.approx(1.0)
-        np.testing.assert_allclose(chunk, reference / reference.max(), rtol=1e-6)
-
-
-def test_uniform_curriculum_states_are_each_stored_transitions_start_state_once():
-    from rllib_prefvec.algorithm.curriculum_states import uniform_observations
-
-    buffer = PrioritizedEpisodeReplayBuffer(capacity=100)
-    buffer.add([counter_episode(3), counter_episode(5), counter_episode(1)])
-    rng = np.random.default_rng(0)
-    every = uniform_observations(buffer, max_states=100, rng=rng)
-    # CounterEnv's observation is the step count: transitions start at s_0..s_{n-1}, never at s_n.
-    assert sorted(every[:, 0].tolist()) == sorted([0, 1, 2] + [0, 1, 2, 3, 4] + [0])
-    some = uniform_observations(buffer, max_states=4, rng=rng)
-    assert some.shape[0] == 4 and set(some[:, 0].tolist()) <= {0, 1, 2, 3, 4}
-
-
 def test_the_gradient_step_count_survives_the_learners_checkpoint_state():
     # Without it a resumed run would restart "every N steps" from zero and sync off schedule.
     learner = build_learner()
@@ -342,51 +241,6 @@ def test_the_gradient_step_count_survives_the_learners_checkpoint_state():
     fresh = build_learner()
     fresh.set_state(state)
     assert (fresh._gradient_steps, fresh._gradient_steps_at_last_sync) == (7, 0)
-
-
-def test_the_columnar_buffers_checkpoint_keeps_only_used_leaves_and_restores_the_trees_exactly():
-    import pickle
-
-    from rllib_prefvec.algorithm.columnar_replay_buffer import ColumnarPrioritizedEpisodeReplayBuffer
-
-    def buffer():
-        return ColumnarPrioritizedEpisodeReplayBuffer(capacity=5000, alpha=0.9)
-
-    original = buffer()
-    original.add(list(random_chain_episodes(n=30, seed=3).episodes))
-    original.sample_transitions(num_items=40)
-    original.update_priorities(np.linspace(0.01, 5.0, 40))
-    state = original.get_state()
-    restored = buffer()
-    restored.set_state(pickle.loads(pickle.dumps(state)))
-
-    assert np.array_equal(restored._sum_segment.value, original._sum_segment.value)  # every node, bit for bit
-    assert np.array_equal(restored._min_segment.value, original._min_segment.value)
-    assert list(restored._free_nodes) == list(original._free_nodes)
-    assert restored._free_nodes.maxlen == original._free_nodes.maxlen
-    assert len(state["_sum_segment"]["leaves"]) == original.get_num_timesteps()
-    # RLlib's layout pickles the whole trees (2 x 16,384 nodes each at this capacity) and node list.
-    rllib_state = super(ColumnarPrioritizedEpisodeReplayBuffer, original).get_state()
-    assert len(pickle.dumps(state)) < len(pickle.dumps(rllib_state)) / 3
-    original.rng, restored.rng = np.random.default_rng(5), np.random.default_rng(5)
-    drawn, redrawn = original.sample_transitions(num_items=64), restored.sample_transitions(num_items=64)
-    assert all(np.array_equal(drawn[key], redrawn[key]) for key in drawn)
-
-
-def test_the_free_node_list_round_trips_after_evictions_put_nodes_back_in_front():
-    from rllib_prefvec.algorithm.columnar_replay_buffer import ColumnarPrioritizedEpisodeReplayBuffer
-
-    small = ColumnarPrioritizedEpisodeReplayBuffer(capacity=100, alpha=0.9)  # evicts old episodes
-    episodes = list(random_chain_episodes(n=40, seed=1).episodes)  # 228 steps
-    for start in range(0, 40, 5):
-        small.add(episodes[start:start + 5])
-    assert small._num_episodes_evicted > 0
-    state = small.get_state()
-    assert len(state["_free_nodes"]["head"]) > 0  # the evicted nodes, in front of the unused run
-    restored = ColumnarPrioritizedEpisodeReplayBuffer(capacity=100, alpha=0.9)
-    restored.set_state(state)
-    assert list(restored._free_nodes) == list(small._free_nodes)
-    assert np.array_equal(restored._sum_segment.value, small._sum_segment.value)
 
 
 def test_the_single_finiteness_check_steps_exactly_as_rllibs_per_tensor_check_and_keeps_its_nan_handling():
