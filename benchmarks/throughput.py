@@ -14,7 +14,8 @@ Each is measured after learning has started.
 - PrefVeC (6 heads, the first active, as in a real run) with its columnar prioritized sampler, and
   with RLlib's episode path (``PrioritizedEpisodeReplayBuffer`` + the learner connector);
 - PrefVeC and the plain loop taking turns in the same process (``train()`` call by call), for
-  ratios that the machine's drift over minutes cannot move;
+  ratios that the machine's drift over minutes cannot move: at ``REPLAY_RATIO``, and at one update
+  per env step;
 - RLlib DQN with the baseline's settings (``baselines/rllib_baselines.py``);
 - GPI forward time for K = 1, 2, 4, 8 heads, for both ψ networks; the published dynamic rule on 50,000 states.
 
@@ -131,8 +132,12 @@ def plain_loop_env_steps_per_s(seconds: float, epsilon: float = 0.1) -> float:
     return calls / elapsed
 
 
-def prefvec_config():
-    """The PrefVeC column's config: GridWorld, the paper's 6 heads, ``REPLAY_RATIO``, 0 env runners, seed 0."""
+def prefvec_config(updates_per_env_step: float = REPLAY_RATIO):
+    """The PrefVeC column's config: GridWorld, the paper's 6 heads, 0 env runners, seed 0.
+
+    Args:
+        updates_per_env_step: the replay ratio; default ``REPLAY_RATIO``, the paper's.
+    """
     from rllib_prefvec import PrefVeCConfig
     from rllib_prefvec.envs.tune_registration import register_tune_env
 
@@ -141,7 +146,7 @@ def prefvec_config():
         .environment(register_tune_env(GRIDWORLD.gym_id))
         # The paper's 6 heads, as in a real run; with this budget no switch comes.
         .curriculum(mode="dynamic", max_tasks=6, budget_episodes=10**9)
-        .training(updates_per_env_step=REPLAY_RATIO)
+        .training(updates_per_env_step=updates_per_env_step)
         .env_runners(num_env_runners=0)
         .debugging(seed=0)
     )
@@ -192,18 +197,22 @@ def rllib_throughput(algo_name: str, seconds: float) -> dict[str, float]:
     return {"env_steps_per_s": steps / elapsed, "updates_per_s": updates / elapsed}
 
 
-def prefvec_alternating_with_plain_loop(seconds: float) -> dict[str, float]:
+def prefvec_alternating_with_plain_loop(seconds: float, updates_per_env_step: float = REPLAY_RATIO) -> dict[str, float]:
     """PrefVeC's ``train()`` calls and the plain loop's updates and env steps, taking turns in one process.
 
     This machine's speed drifts by tens of percent within minutes, so columns measured one after
     the other can differ by that much for no reason of their own. Here each ``train()`` call (~0.5 s)
     is followed by 0.5 s of plain updates and 0.25 s of plain env steps, and each is timed, so
     any drift affects all three alike. Returns updates/s and env steps/s of each.
+
+    Args:
+        seconds: how long to take turns.
+        updates_per_env_step: PrefVeC's replay ratio.
     """
     import ray
 
     ray.init(num_cpus=2, include_dashboard=False, ignore_reinit_error=True)
-    algo = prefvec_config().build_algo()
+    algo = prefvec_config(updates_per_env_step).build_algo()
     update, step = plain_update(), plain_env_step()
     counts = {"prefvec_env_steps": 0.0, "prefvec_updates": 0.0, "plain_updates": 0, "plain_env_steps": 0}
     times = {"prefvec": 0.0, "plain_updates": 0.0, "plain_env_steps": 0.0}
@@ -331,14 +340,17 @@ def main() -> None:
                   + ", ".join(f"K={k} {ms:.3f} ms" for k, ms in times.items())
                   + f" (K=8 / K=1 = {times[8] / times[1]:.2f}x)")
     print(f"published dynamic rule on 50,000 states: {dynamic_rule_s():.3f} s")
-    turns = prefvec_alternating_with_plain_loop(2 * args.seconds)
-    turns_at_ratio = 1 / (1 / turns["plain_env_steps"] + REPLAY_RATIO / turns["plain_updates"])
-    print(f"PrefVeC and the plain loop taking turns for {2 * args.seconds:.0f} s: PrefVeC "
-          f"{turns['prefvec_updates']:.1f} updates/s, {turns['prefvec_env_steps']:.1f} env steps/s; plain loop "
-          f"{turns['plain_updates']:.0f} updates/s, {turns['plain_env_steps']:.0f} env steps/s "
-          f"({turns_at_ratio:.0f} env steps/s at the replay ratio) -> PrefVeC at "
-          f"{turns['prefvec_updates'] / turns['plain_updates']:.1%} of the plain loop's updates/s, "
-          f"{turns['prefvec_env_steps'] / turns_at_ratio:.1%} of its env steps/s at the replay ratio")
+    # The paper's ratio, and one update per env step (the ratio of the first measurements in docs/performance.md,
+    # where fewer env steps per update leave the update a larger share of the time).
+    for ratio, seconds in ((REPLAY_RATIO, 2 * args.seconds), (1.0, args.seconds)):
+        turns = prefvec_alternating_with_plain_loop(seconds, ratio)
+        turns_at_ratio = 1 / (1 / turns["plain_env_steps"] + ratio / turns["plain_updates"])
+        print(f"PrefVeC ({ratio} updates per env step) and the plain loop taking turns for {seconds:.0f} s: PrefVeC "
+              f"{turns['prefvec_updates']:.1f} updates/s, {turns['prefvec_env_steps']:.1f} env steps/s; plain loop "
+              f"{turns['plain_updates']:.0f} updates/s, {turns['plain_env_steps']:.0f} env steps/s "
+              f"({turns_at_ratio:.0f} env steps/s at this ratio) -> PrefVeC at "
+              f"{turns['prefvec_updates'] / turns['plain_updates']:.1%} of the plain loop's updates/s, "
+              f"{turns['prefvec_env_steps'] / turns_at_ratio:.1%} of its env steps/s at this ratio")
     measured = {name: rllib_throughput(name, args.seconds) for name in ("prefvec", "prefvec_episode_path", "dqn")}
     for name, numbers in measured.items():
         ratio = numbers["updates_per_s"] / numbers["env_steps_per_s"]

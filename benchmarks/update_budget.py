@@ -1,8 +1,8 @@
 """Where one PrefVeC update's time goes inside RLlib's loop, against the plain loop's costs, in one process.
 
 ``throughput.py`` compares whole ``train()`` calls with a plain PyTorch loop. This script splits
-the same PrefVeC column (GridWorld, 6 heads, ``REPLAY_RATIO`` updates per env step, 0 env runners)
-into the calls RLlib and this project make, per gradient update, and times the plain loop's update
+the same PrefVeC column (GridWorld, 6 heads, ``REPLAY_RATIO`` updates per env step unless
+``--updates-per-env-step`` says otherwise, 0 env runners) into the calls RLlib and this project make, per gradient update, and times the plain loop's update
 and env step in turns with it (each ``train()`` call, then 0.5 s of plain updates and 0.25 s of
 plain env steps), so that both see the same machine:
 
@@ -18,7 +18,7 @@ plain env steps), so that both see the same machine:
 It then prints what share of the plain loop's updates/s PrefVeC reaches, and what it would reach
 if some of those parts cost nothing: a bound, not a measurement.
 
-    .venv/bin/python benchmarks/update_budget.py [--seconds 60]
+    .venv/bin/python benchmarks/update_budget.py [--seconds 60] [--updates-per-env-step 0.5]
 """
 
 from __future__ import annotations
@@ -45,6 +45,8 @@ def main() -> None:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="time spent in PrefVeC's train() calls")
+    parser.add_argument("--updates-per-env-step", type=float, default=REPLAY_RATIO,
+                        help=f"PrefVeC's replay ratio (default {REPLAY_RATIO}, the paper's)")
     args = parser.parse_args()
     torch.set_num_threads(1)
 
@@ -55,7 +57,7 @@ def main() -> None:
                         (PrefVeC, "_sync_env_runner_weights")):
         timed(owner, name, totals)
     ray.init(num_cpus=2, include_dashboard=False)
-    algo = prefvec_config().build_algo()
+    algo = prefvec_config(args.updates_per_env_step).build_algo()
     update, step = plain_update(), plain_env_step()
     plain = {"updates": [0, 0.0], "env steps": [0, 0.0]}
     env_steps = updates = 0.0
@@ -92,7 +94,7 @@ def main() -> None:
     parts["rest of training_step"] = ms["training_step"] - sum(parts.values())
     parts["train() around the training steps"] = ms["train"] - ms["training_step"]
     print(f"PrefVeC: {updates:.0f} updates, {env_steps:.0f} env steps ({steps_per_update:.2f} per update; "
-          f"replay ratio {REPLAY_RATIO}) in {totals['train'][0]:.1f} s of train(), batch {BATCH}")
+          f"replay ratio {args.updates_per_env_step}) in {totals['train'][0]:.1f} s of train(), batch {BATCH}")
     print(f"per update: {ms['train']:.3f} ms")
     for name, value in parts.items():
         print(f"  {name:36s} {value:6.3f} ms  {value / ms['train']:6.1%}")
