@@ -2,9 +2,10 @@
 
 ``throughput.py`` compares whole ``train()`` calls with a plain PyTorch loop. This script splits
 the same PrefVeC column (GridWorld, 6 heads, ``REPLAY_RATIO`` updates per env step unless
-``--updates-per-env-step`` says otherwise, 0 env runners) into the calls RLlib and this project make, per gradient update, and times the plain loop's update
-and env step in turns with it (each ``train()`` call, then 0.5 s of plain updates and 0.25 s of
-plain env steps), so that both see the same machine:
+``--updates-per-env-step`` says otherwise, 0 env runners) into the calls RLlib and this project
+make, per gradient update, and times the plain loop's update and env step in turns with it (each
+``train()`` call, then 0.5 s of plain updates and 0.25 s of plain env steps), so that both see
+the same machine:
 
 - the minibatch step (``TorchLearner._update``: forward, SF loss, backward, clip, Adam), the work
   the plain loop's update does;

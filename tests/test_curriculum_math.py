@@ -20,7 +20,8 @@ from rllib_prefvec.curriculum import (
 
 
 def test_pure_math_modules_do_not_import_ray():
-    probe = "import sys, rllib_prefvec.curriculum, rllib_prefvec.gpi, rllib_prefvec.replay_ratio; sys.exit('ray' in sys.modules)"
+    modules = "rllib_prefvec.curriculum, rllib_prefvec.gpi, rllib_prefvec.replay_ratio"
+    probe = f"import sys, {modules}; sys.exit('ray' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", probe], timeout=60).returncode == 0
 
 

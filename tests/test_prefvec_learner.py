@@ -1,4 +1,5 @@
-"""PrefVeC's learner: phi alignment through RLlib's replay buffer, frozen heads, task switches, its update's exactness."""
+"""PrefVeC's learner: phi alignment through RLlib's replay buffer, frozen heads, task switches,
+and its update step against RLlib's."""
 
 import functools
 

@@ -96,6 +96,7 @@ def check_prefvec_config(config) -> None:
             )
             warnings.warn(message, stacklevel=3)
 
+
 def _check_static_list(config, target: np.ndarray, names, fail) -> None:
     if config.preferences is None or len(config.preferences) == 0:
         fail("mode='static' needs curriculum(preferences=[w_1, ..., w_T]), one row per task")
