@@ -14,7 +14,7 @@ import argparse
 import sys
 from typing import Sequence
 
-from rllib_prefvec.harness.cluster import check_address_reachable
+from rllib_prefvec.harness.cluster import check_cluster_address
 from rllib_prefvec.envs.time_limit import TIME_LIMIT_MODES
 from rllib_prefvec.harness.registry import ALGORITHMS, ENVS, get_algorithm, get_env
 
@@ -164,7 +164,7 @@ def _compare(args: argparse.Namespace) -> int:
         if len(set(algos)) != len(algos):
             raise ValueError(f"--algos names an algorithm twice: {args.algos}")
         if args.address is not None:
-            check_address_reachable(args.address)
+            check_cluster_address(args.address)
     except (ValueError, ConnectionError) as error:
         print(f"prefvec compare: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -181,7 +181,7 @@ def _compare(args: argparse.Namespace) -> int:
             eval_interval_episodes=args.eval_interval, eval_episodes=args.eval_episodes, resume=args.resume,
             time_limit=args.time_limit,
         )
-    except ValueError as error:
+    except (ValueError, ConnectionError) as error:
         print(f"prefvec compare: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
     for label, error in sorted(outcome.errors.items()):
@@ -202,9 +202,14 @@ def _train_through_compare(args: argparse.Namespace) -> int:
 
     print(f"prefvec train: {args.algo} (OmniSafe, in its own process) on {args.env}, {args.episodes} episodes, "
           f"seed {args.seed}", flush=True)
-    outcome = run_comparison(env=args.env, algos=[args.algo], seeds=[args.seed], episodes=args.episodes,
-                             storage=args.storage, address=args.address, eval_interval_episodes=args.eval_interval,
-                             eval_episodes=args.eval_episodes, time_limit=args.time_limit)
+    try:
+        outcome = run_comparison(env=args.env, algos=[args.algo], seeds=[args.seed], episodes=args.episodes,
+                                 storage=args.storage, address=args.address,
+                                 eval_interval_episodes=args.eval_interval, eval_episodes=args.eval_episodes,
+                                 time_limit=args.time_limit)
+    except ConnectionError as error:  # the cluster refused this machine's Ray token
+        print(f"prefvec train: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     for label, error in outcome.errors.items():
         print(f"prefvec train: the trial failed: {error}", file=sys.stderr)
     print(f"prefvec train: {'failed' if outcome.errors else 'done'}. Results: {outcome.experiment_path}")
@@ -216,7 +221,7 @@ def _train(args: argparse.Namespace) -> int:
         get_env(args.env)
         get_algorithm(args.algo)
         if args.address is not None:
-            check_address_reachable(args.address)
+            check_cluster_address(args.address)
     except (ValueError, ConnectionError) as error:
         print(f"prefvec train: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -227,18 +232,22 @@ def _train(args: argparse.Namespace) -> int:
 
     print(f"prefvec train: {args.algo} on {args.env}, {args.episodes} episodes, seed {args.seed}, "
           f"{args.num_env_runners} env runner(s)", flush=True)
-    outcome = run_training(
-        env=args.env,
-        algo=args.algo,
-        episodes=args.episodes,
-        seed=args.seed,
-        num_env_runners=args.num_env_runners,
-        storage=args.storage,
-        address=args.address,
-        eval_interval_episodes=args.eval_interval,
-        eval_episodes=args.eval_episodes,
-        time_limit=args.time_limit,
-    )
+    try:
+        outcome = run_training(
+            env=args.env,
+            algo=args.algo,
+            episodes=args.episodes,
+            seed=args.seed,
+            num_env_runners=args.num_env_runners,
+            storage=args.storage,
+            address=args.address,
+            eval_interval_episodes=args.eval_interval,
+            eval_episodes=args.eval_episodes,
+            time_limit=args.time_limit,
+        )
+    except ConnectionError as error:  # the cluster refused this machine's Ray token
+        print(f"prefvec train: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     if outcome.error is not None:
         print(f"prefvec train: the trial failed: {outcome.error}", file=sys.stderr)
         for env_traceback in outcome.env_errors:

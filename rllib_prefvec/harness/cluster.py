@@ -31,6 +31,38 @@ def check_address_reachable(address: str, timeout_s: float = 3.0) -> None:
         ) from error
 
 
+TOKEN_HELP = (
+    "copy the cluster's token (`ray get-auth-token` on its head node) to ~/.ray/auth_token here, "
+    "or point RAY_AUTH_TOKEN_PATH at a file holding it"
+)
+
+
+def check_cluster_token(address: str) -> None:
+    """Raise ConnectionError when Ray's token authentication is on and this machine has no token.
+
+    Ray 2.61 turns token authentication on by default. ``ray.init()`` without an address makes a
+    token for the Ray it starts, but joining a cluster needs that cluster's token, which only the
+    user can bring; without one ``ray.init(address=...)`` fails deep inside Ray.
+    """
+    from ray._raylet import AuthenticationMode, AuthenticationTokenLoader, get_authentication_mode
+
+    if get_authentication_mode() != AuthenticationMode.TOKEN:
+        return
+    try:
+        has_token = AuthenticationTokenLoader.instance().has_token(ignore_auth_mode=True)
+    except Exception as error:  # e.g. RAY_AUTH_TOKEN_PATH naming a missing file
+        raise ConnectionError(f"--address {address}: cannot read a Ray token ({error}); {TOKEN_HELP}") from None
+    if not has_token:
+        raise ConnectionError(f"--address {address}: the cluster needs its Ray token and this machine has none; "
+                              f"{TOKEN_HELP}")
+
+
+def check_cluster_address(address: str) -> None:
+    """Both checks a cluster address gets before Ray starts: something answers there, and a token is at hand."""
+    check_address_reachable(address)
+    check_cluster_token(address)
+
+
 def cpus_per_env_runner(cluster_cpus: float, num_env_runners: int) -> float:
     """Logical CPUs per env runner so that one trial fits the cluster.
 
@@ -45,6 +77,8 @@ def cpus_per_env_runner(cluster_cpus: float, num_env_runners: int) -> float:
 def init_ray(address: str | None) -> bool:
     """Start a local Ray with this machine's CPUs, or connect to ``address``.
 
+    Raises ConnectionError (one line) when the cluster at ``address`` refuses this machine's token.
+
     Returns True when this call started or connected Ray (so the caller shuts it down), False when
     Ray was already initialised.
     """
@@ -54,6 +88,10 @@ def init_ray(address: str | None) -> bool:
         return False
     if address is None:
         ray.init(num_cpus=os.cpu_count(), include_dashboard=False)
-    else:
+        return True
+    try:
         ray.init(address=address)
+    except ray.exceptions.AuthenticationError:
+        raise ConnectionError(f"--address {address}: the cluster refused this machine's Ray token; "
+                              f"{TOKEN_HELP}") from None
     return True

@@ -21,7 +21,7 @@ from ray import tune
 
 from rllib_prefvec.constants import REPLAY
 from rllib_prefvec.envs.time_limit import check_time_limit_mode
-from rllib_prefvec.harness.cluster import check_address_reachable, cpus_per_env_runner, init_ray
+from rllib_prefvec.harness.cluster import check_cluster_address, cpus_per_env_runner, init_ray
 from rllib_prefvec.harness.metrics_callback import EpisodeOutcomeMetrics
 from rllib_prefvec.harness.training import ProgressPrinter, TrialSettings, build_algorithm_config
 from rllib_prefvec.harness.registry import get_algorithm, get_env
@@ -209,7 +209,7 @@ def run_comparison(
     if resume and previous is None:
         raise ValueError(f"--resume: no comparison of {env!r} to continue in {storage_path}")
     if address is not None:
-        check_address_reachable(address)
+        check_cluster_address(address)
 
     started_ray = init_ray(address)
     try:

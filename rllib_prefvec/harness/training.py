@@ -16,7 +16,7 @@ from typing import Any
 import ray
 from ray import tune
 
-from rllib_prefvec.harness.cluster import check_address_reachable, cpus_per_env_runner, init_ray
+from rllib_prefvec.harness.cluster import check_cluster_address, cpus_per_env_runner, init_ray
 from rllib_prefvec.envs.time_limit import check_time_limit_mode
 from rllib_prefvec.envs.tune_registration import read_env_errors, register_tune_env
 from rllib_prefvec.harness.metrics_callback import EVALUATE_ON_DEMAND, EpisodeOutcomeMetrics
@@ -151,7 +151,7 @@ def run_training(
     if num_env_runners < 0:
         raise ValueError(f"num_env_runners must be >= 0; got {num_env_runners}")
     if address is not None:
-        check_address_reachable(address)
+        check_cluster_address(address)
 
     started_ray = init_ray(address)
     try:
