@@ -11,12 +11,14 @@ gradient updates (RLlib's DQN counts that interval in sampled env steps, so it i
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from ray.rllib.algorithms.dqn import DQNConfig
 from ray.rllib.algorithms.ppo import PPOConfig
 from ray.rllib.algorithms.sac import SACConfig
 from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
+from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
 # The paper's network for every algorithm: MLP 64-32, then a linear layer to the outputs.
 PAPER_MODEL = DefaultModelConfig(fcnet_hiddens=[64, 32], fcnet_activation="relu", head_fcnet_hiddens=[])
@@ -72,9 +74,13 @@ def target_update_env_steps(updates: int, updates_per_env_step: float) -> int:
 
 
 def dqn_config(settings) -> DQNConfig:
-    """RLlib DQN (double Q, no dueling head, prioritized replay) with the paper's settings."""
+    """RLlib DQN (double Q, no dueling head, prioritized replay) with the paper's settings.
+
+    On an env whose ``network_architecture`` is ``"ego_attention"`` (Intersection) the Q-network
+    is rl-agents' ego-attention network, as in the paper, instead of the MLP.
+    """
     updates_per_env_step = paper_updates_per_env_step(settings.env.max_episode_steps)
-    return (
+    config = (
         DQNConfig()
         .training(
             lr=PAPER_LR,
@@ -93,6 +99,12 @@ def dqn_config(settings) -> DQNConfig:
         .reporting(min_sample_timesteps_per_iteration=MIN_STEPS_PER_ITERATION)
         .rl_module(model_config=PAPER_MODEL)
     )
+    if settings.env.network_architecture == "ego_attention":
+        from baselines.ego_attention_dqn import EGO_ATTENTION_KEY, EgoAttentionDQNTorchModule
+
+        config.rl_module(rl_module_spec=RLModuleSpec(module_class=EgoAttentionDQNTorchModule),
+                         model_config={**dataclasses.asdict(PAPER_MODEL), EGO_ATTENTION_KEY: {}})
+    return config
 
 
 def ppo_config(settings) -> PPOConfig:

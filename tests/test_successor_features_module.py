@@ -9,7 +9,8 @@ from ray.rllib.core.rl_module.torch.torch_rl_module import TorchRLModule
 
 from rllib_prefvec.constants import PSI, PSI_TARGET_NEXT, QF_PREDS
 from rllib_prefvec.gpi import gpi_actions
-from rllib_prefvec.algorithm.successor_features_module import SPARSE_INPUT_MAX_DENSITY, SuccessorFeaturesTorchModule
+from rllib_prefvec.algorithm.stacked_networks import SPARSE_INPUT_MAX_DENSITY
+from rllib_prefvec.algorithm.successor_features_module import SuccessorFeaturesTorchModule
 
 OBS, A, D, K = 6, 3, 2, 4
 

@@ -8,7 +8,8 @@ import numpy as np
 
 from rllib_prefvec import curriculum as imc
 from rllib_prefvec.algorithm.prefvec_loss import LOSS_REDUCTIONS, TD_LOSSES
-from rllib_prefvec.algorithm.successor_features_module import OUTPUT_ACTIVATIONS, PSI_NETWORKS
+from rllib_prefvec.algorithm.successor_features_module import (EGO_ATTENTION_DEFAULTS, OUTPUT_ACTIVATIONS,
+                                                               PSI_ARCHITECTURES, PSI_NETWORKS)
 from rllib_prefvec.constants import AFTER_TARGET, CURRICULUM_MODES, IS_WEIGHT_NORMALIZATIONS, STATE_SAMPLING
 from rllib_prefvec.gpi import PRIORITY_MODES
 
@@ -47,11 +48,16 @@ def check_prefvec_config(config) -> None:
         (config.after_target, AFTER_TARGET, "curriculum(after_target=...)"),
         (config.curriculum_state_sampling, STATE_SAMPLING, "curriculum(state_sampling=...)"),
         (config.psi_network, PSI_NETWORKS, "training(psi_network=...)"),
+        (config.psi_architecture, PSI_ARCHITECTURES, "training(psi_architecture=...)"),
         (config.loss_reduction, LOSS_REDUCTIONS, "training(loss_reduction=...)"),
         (config.is_weight_normalization, IS_WEIGHT_NORMALIZATIONS, "training(is_weight_normalization=...)"),
     ):
         if value not in allowed:
             fail(f"{where} must be one of {allowed}; got {value!r}")
+    unknown = set(config.psi_ego_attention or {}) - set(EGO_ATTENTION_DEFAULTS)
+    if unknown:
+        fail(f"training(psi_ego_attention=...) has unknown keys {sorted(unknown)}; "
+             f"known: {sorted(EGO_ATTENTION_DEFAULTS)}")
     if not (isinstance(config.priority_epsilon, (int, float)) and config.priority_epsilon >= 0):
         fail(f"training(priority_epsilon=...) must be a number >= 0; got {config.priority_epsilon!r}")
     if config.n_step != 1:

@@ -113,6 +113,8 @@ class PrefVeCConfig(DQNConfig):
         self.psi_hiddens = [64, 32]
         self.psi_output_activation = "sigmoid"
         self.psi_network = "per_feature"
+        self.psi_architecture = "mlp"
+        self.psi_ego_attention: Optional[Dict[str, Any]] = None
         self.td_loss = "squared"
         self.loss_reduction = "sum"
         self.adam_amsgrad = True
@@ -206,6 +208,8 @@ class PrefVeCConfig(DQNConfig):
         psi_hiddens: Sequence[int] = NotProvided,
         psi_output_activation: str = NotProvided,
         psi_network: str = NotProvided,
+        psi_architecture: str = NotProvided,
+        psi_ego_attention: Optional[Dict[str, Any]] = NotProvided,
         td_loss: str = NotProvided,
         loss_reduction: str = NotProvided,
         adam_amsgrad: bool = NotProvided,
@@ -234,6 +238,13 @@ class PrefVeCConfig(DQNConfig):
             psi_output_activation: ``"sigmoid"`` (paper) or ``"linear"``.
             psi_network: ``"per_feature"`` (d separate MLPs per task, the published code) or
                 ``"shared"`` (one MLP per task with A·d outputs).
+            psi_architecture: each ψ network is an ``"mlp"`` (``psi_hiddens``; the paper's
+                GridWorld and Merge model) or an ``"ego_attention"`` network over the rows of a
+                vehicle-list observation (rl-agents' ``EgoAttentionNetwork``; the paper's
+                Intersection model, embeddings [64, 64], 2 attention heads, output [64, 64]).
+            psi_ego_attention: overrides of the ego-attention sizes (``entity_features``,
+                ``embedding_sizes``, ``attention_heads``, ``output_hiddens``, ``presence_index``);
+                None keeps the published ones.
             td_loss: per-feature loss, ``"squared"`` (δ², published), ``"mse"`` (½δ²) or ``"huber"``.
             loss_reduction: over the batch, ``"sum"`` (published) or ``"mean"``.
             adam_amsgrad: Adam with AMSGrad (published: True).
@@ -267,6 +278,8 @@ class PrefVeCConfig(DQNConfig):
             psi_hiddens=psi_hiddens,
             psi_output_activation=psi_output_activation,
             psi_network=psi_network,
+            psi_architecture=psi_architecture,
+            psi_ego_attention=psi_ego_attention,
             td_loss=td_loss,
             loss_reduction=loss_reduction,
             adam_amsgrad=adam_amsgrad,
@@ -326,6 +339,8 @@ class PrefVeCConfig(DQNConfig):
             "hiddens": list(self.psi_hiddens),
             "output_activation": self.psi_output_activation,
             "network": self.psi_network,
+            "architecture": self.psi_architecture,
+            "ego_attention": dict(self.psi_ego_attention or {}),
             "initial_epsilon": float(self.exploration_epsilon[0]),
         }
 

@@ -4,8 +4,11 @@ All K heads exist from the start (RLlib syncs weights with ``strict=False``, so 
 would silently never reach the env runners) and are evaluated in one batched op: the weights of
 each layer are stacked along a leading axis and applied with ``bmm``, so GPI over K heads costs
 about one forward pass. With ``network="per_feature"`` (the published code's ``PrefVeC`` model,
-``model_prefvec/model.py``) each task has d separate MLPs, one per reward feature, each with A
-outputs: K·d stacked MLPs. With ``network="shared"`` each task has one MLP with A·d outputs.
+``model_prefvec/model.py``) each task has d separate networks, one per reward feature, each with A
+outputs: K·d stacked networks. With ``network="shared"`` each task has one with A·d outputs. Each
+network is an MLP (``architecture="mlp"``, the paper's GridWorld and Merge model) or an
+ego-attention network over vehicle rows (``architecture="ego_attention"``, its Intersection model);
+both live in ``stacked_networks.py``.
 
 The curriculum state lives in module buffers — active task, every task's preference, the target
 preference and the exploration ε — so env runners, evaluation runners and checkpoints always
@@ -14,7 +17,6 @@ agree with the learner after a weight sync.
 
 from __future__ import annotations
 
-import math
 from typing import Any, Dict, List, Sequence, Tuple
 
 import numpy as np
@@ -27,95 +29,29 @@ from ray.rllib.core.rl_module.torch.torch_rl_module import TorchRLModule
 from ray.rllib.utils.annotations import override
 from torch import nn
 
+from rllib_prefvec.algorithm.stacked_networks import StackedEgoAttention, StackedMLP
 from rllib_prefvec.constants import PSI, PSI_TARGET_NEXT, QF_PREDS
 from rllib_prefvec.gpi import gpi_actions
 
 OUTPUT_ACTIVATIONS = ("sigmoid", "linear")
 PSI_NETWORKS = ("per_feature", "shared")
-
-
-class StackedMLP(nn.Module):
-    """``num_heads`` MLPs of identical shape, evaluated together with batched matrix products.
-
-    Args:
-        num_heads: number of independent MLPs (tasks).
-        layer_sizes: input size, hidden sizes and output size, e.g. ``[300, 64, 32, 10]``.
-    """
-
-    def __init__(self, num_heads: int, layer_sizes: Sequence[int]):
-        super().__init__()
-        self.num_heads = num_heads
-        self.weights = nn.ParameterList()
-        self.biases = nn.ParameterList()
-        for fan_in, fan_out in zip(layer_sizes[:-1], layer_sizes[1:]):
-            # nn.Linear's default initialisation, drawn independently for every head.
-            bound = 1.0 / math.sqrt(fan_in)
-            self.weights.append(nn.Parameter(torch.empty(num_heads, fan_in, fan_out).uniform_(-bound, bound)))
-            self.biases.append(nn.Parameter(torch.empty(num_heads, fan_out).uniform_(-bound, bound)))
-
-    def forward(self, x: torch.Tensor, heads: slice | int = slice(None)) -> torch.Tensor:
-        """Outputs of the selected heads: (H, B, out) for a slice, (B, out) for one head index."""
-        if isinstance(heads, int):
-            return self.forward(x, slice(heads, heads + 1))[0]
-        return apply_layers(self.layers(heads), x)
-
-    def layers(self, heads: slice) -> List[Tuple[torch.Tensor, torch.Tensor]]:
-        """(bias (H, 1, out), weight (H, in, out)) per layer of the heads ``heads``: views of the parameters."""
-        return [(bias[heads].unsqueeze(1), weight[heads]) for weight, bias in zip(self.weights, self.biases)]
-
-    def leaf_rows(self, heads: slice) -> Dict[nn.Parameter, torch.Tensor]:
-        """Rows ``heads`` of every parameter as autograd leaves of their own, sharing its storage.
-
-        A forward through these instead of through :meth:`layers` leaves the parameters out of the
-        graph: backward fills a gradient for the rows alone, where slicing a parameter would make
-        it build a zero-filled gradient of the parameter's full size.
-        """
-        return {parameter: parameter[heads].detach().requires_grad_() for parameter in self.parameters()}
-
-    def layers_of(self, tensors: Dict[nn.Parameter, torch.Tensor]) -> List[Tuple[torch.Tensor, torch.Tensor]]:
-        """:meth:`layers` built from ``tensors`` (e.g. :meth:`leaf_rows`) in place of the parameters."""
-        return [(tensors[bias].unsqueeze(1), tensors[weight]) for weight, bias in zip(self.weights, self.biases)]
-
-    @torch.no_grad()
-    def copy_head(self, source: int, destination: int) -> None:
-        """Overwrite head ``destination`` with head ``source``."""
-        for parameter in [*self.weights, *self.biases]:
-            parameter[destination].copy_(parameter[source])
-
-
-# Largest share of non-zero inputs for which the first layer reads only their weight rows.
-SPARSE_INPUT_MAX_DENSITY = 0.25
-
-
-def apply_layers(layers: Sequence[Tuple[torch.Tensor, torch.Tensor]], x: torch.Tensor, *,
-                 sparse_input: bool = False) -> torch.Tensor:
-    """The stacked MLPs of ``layers`` (from :meth:`StackedMLP.layers`) on ``x`` (B, in): (H, B, out).
-
-    ``sparse_input``: for one observation (B = 1) with at most ``SPARSE_INPUT_MAX_DENSITY`` of its
-    entries non-zero, the first layer multiplies only those entries with their weight rows. It is
-    the same sum without its zero terms (GridWorld's planes: 11 non-zero of 300), so it can differ
-    from the dense product in the last bit; over many heads the dense product reads over a MiB
-    of weights (about half of an L2 cache) mostly to multiply them by zero.
-    """
-    (bias, weight), rest = layers[0], layers[1:]
-    if sparse_input and x.shape[0] == 1:
-        nonzero = x[0].nonzero().squeeze(1)
-        if nonzero.numel() <= SPARSE_INPUT_MAX_DENSITY * x.shape[1]:
-            x, weight = x[:, nonzero], weight.index_select(1, nonzero)
-    hidden = torch.baddbmm(bias, x.unsqueeze(0).expand(weight.shape[0], *x.shape), weight)
-    for bias, weight in rest:
-        hidden = torch.baddbmm(bias, torch.relu(hidden), weight)
-    return hidden
+PSI_ARCHITECTURES = ("mlp", "ego_attention")
+# The published ego-attention network (rl-agents' EgoAttentionNetwork as the authors configured it).
+EGO_ATTENTION_DEFAULTS = {"entity_features": 7, "embedding_sizes": [64, 64], "attention_heads": 2,
+                          "output_hiddens": [64, 64], "presence_index": 0}
 
 
 class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnlyAPI, QNetAPI):
-    """ψ-network of PrefVeC (paper §VI): MLP per task, output (A, d), sigmoid or linear.
+    """ψ-network of PrefVeC (paper §VI): networks per task, output (A, d), sigmoid or linear.
 
     ``model_config`` keys (PrefVeCConfig fills them):
         num_tasks: K, the number of heads.
         target_preference: w_T, length d.
         initial_preferences: preferences known up front (the static list, or task 1), rows of d.
-        hiddens: hidden layer sizes; paper ``[64, 32]``.
+        architecture: ``"mlp"`` (default) or ``"ego_attention"``.
+        hiddens: the MLP's hidden layer sizes; paper ``[64, 32]``.
+        ego_attention: the ego-attention network's sizes, over ``EGO_ATTENTION_DEFAULTS``
+            (the published ones); the observation must hold whole rows of ``entity_features``.
         output_activation: ``"sigmoid"`` (paper; needs every discounted feature sum in [0, 1])
             or ``"linear"``.
         network: ``"per_feature"`` (one MLP per task and feature, the published code) or
@@ -135,15 +71,13 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
         self.output_activation = config.get("output_activation", "sigmoid")
         if self.output_activation not in OUTPUT_ACTIVATIONS:
             raise ValueError(f"output_activation must be one of {OUTPUT_ACTIVATIONS}; got {self.output_activation!r}")
-        obs_size = int(np.prod(self.observation_space.shape))
-        hiddens = list(config.get("hiddens", [64, 32]))
         self.network = config.get("network", "per_feature")
         if self.network not in PSI_NETWORKS:
             raise ValueError(f"network must be one of {PSI_NETWORKS}; got {self.network!r}")
-        # Stacked MLPs per task: d of them with A outputs each, or one with A·d outputs.
+        # Stacked networks per task: d of them with A outputs each, or one with A·d outputs.
         self.nets_per_task = self.num_features if self.network == "per_feature" else 1
         outputs = self.num_actions * self.num_features // self.nets_per_task
-        self.psi_net = StackedMLP(self.num_tasks * self.nets_per_task, [obs_size, *hiddens, outputs])
+        self.psi_net = build_psi_networks(config, self.observation_space, self.num_tasks * self.nets_per_task, outputs)
 
         preferences = torch.zeros(self.num_tasks, self.num_features)
         known = torch.as_tensor(np.asarray(config["initial_preferences"], dtype=np.float32))
@@ -160,14 +94,15 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
         self.trained_rows: Dict[nn.Parameter, torch.Tensor] = {}
 
     # Successor features.
-    def _psi_from(self, net: StackedMLP, obs: torch.Tensor, heads: slice | int, *,
-                  reuse_views: bool = False, layers: List[Tuple[torch.Tensor, torch.Tensor]] | None = None,
+    def _psi_from(self, net: StackedMLP | StackedEgoAttention, obs: torch.Tensor, heads: slice | int, *,
+                  reuse_views: bool = False, layers: Any = None,
                   sparse_input: bool = False) -> torch.Tensor:
         """ψ of the tasks ``heads`` (a slice: (K', B, A, d); one index: (B, A, d)).
 
         ``reuse_views`` (acting under ``no_grad`` only) takes the online layers from
         :meth:`_acting_layers` instead of slicing the parameters again; ``layers``, when given,
-        are those heads' layers (``net`` is then not read); ``sparse_input``: see :func:`apply_layers`.
+        are those heads' layers (``net`` only runs them); ``sparse_input``: see
+        ``stacked_networks.apply_layers`` (the MLP only).
         """
         tasks = slice(heads, heads + 1) if isinstance(heads, int) else heads
         start, stop, _ = tasks.indices(self.num_tasks)
@@ -175,7 +110,7 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
         rows = slice(start * n, stop * n)
         if layers is None:
             layers = self._acting_layers(rows) if reuse_views else net.layers(rows)
-        out = apply_layers(layers, obs.reshape(obs.shape[0], -1).float(), sparse_input=sparse_input)  # (K'·n, B, out)
+        out = net.run(layers, obs.reshape(obs.shape[0], -1).float(), sparse_input=sparse_input)  # (K'·n, B, out)
         batch = out.shape[1]
         if self.network == "per_feature":  # (K'·d, B, A) -> (K', B, A, d)
             out = out.reshape(stop - start, self.num_features, batch, self.num_actions).permute(0, 2, 3, 1)
@@ -184,7 +119,7 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
         out = torch.sigmoid(out) if self.output_activation == "sigmoid" else out
         return out[0] if isinstance(heads, int) else out
 
-    def _acting_layers(self, rows: slice) -> List[Tuple[torch.Tensor, torch.Tensor]]:
+    def _acting_layers(self, rows: slice) -> Any:
         """The online layers of ``rows``, kept between acting calls while no parameter moves.
 
         At batch 1, slicing the stacked parameters again on every step doubled an exploring step
@@ -314,3 +249,20 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
     def set_epsilon(self, epsilon: float) -> None:
         """Exploration ε used by ``forward_exploration``."""
         self.epsilon.fill_(float(epsilon))
+
+
+def build_psi_networks(config: Dict[str, Any], observation_space, num_networks: int,
+                       outputs: int) -> StackedMLP | StackedEgoAttention:
+    """The stacked ψ networks ``config["architecture"]`` names, ``num_networks`` of them, ``outputs`` each."""
+    architecture = config.get("architecture", "mlp")
+    obs_size = int(np.prod(observation_space.shape))
+    if architecture == "mlp":
+        return StackedMLP(num_networks, [obs_size, *config.get("hiddens", [64, 32]), outputs])
+    if architecture == "ego_attention":
+        settings = {**EGO_ATTENTION_DEFAULTS, **(config.get("ego_attention") or {})}
+        features = int(settings.pop("entity_features"))
+        if obs_size % features or obs_size // features < 2:
+            raise ValueError(f"ego_attention needs observations of whole rows of {features} features, the ego "
+                             f"and at least one other; got {obs_size} values")
+        return StackedEgoAttention(num_networks, obs_size // features, features, outputs, **settings)
+    raise ValueError(f"architecture must be one of {PSI_ARCHITECTURES}; got {architecture!r}")

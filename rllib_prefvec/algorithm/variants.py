@@ -12,7 +12,8 @@ def _prefvec_config(settings, mode: str, priority: str) -> PrefVeCConfig:
     config = (
         PrefVeCConfig()
         .curriculum(mode=mode, priority=priority, rho=PAPER_RHO, max_tasks=PAPER_MAX_TASKS, budget_episodes=settings.episodes)
-        .training(psi_output_activation=settings.env.psi_output_activation)
+        .training(psi_output_activation=settings.env.psi_output_activation,
+                  psi_architecture=settings.env.network_architecture)
     )
     if mode == "static":
         config.curriculum(preferences=[list(row) for row in settings.env.static_curriculum])

@@ -91,6 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--time-limit", choices=TIME_LIMIT_MODES, default="terminal",
                          help="the env's time limit, the same for every algorithm: terminal (default, the "
                               "paper's runs) or truncate (bootstrap there)")
+    compare.add_argument("--stop-at", type=_positive_int, default=None,
+                         help="stop each trial at this many episodes; the curriculum still splits --episodes "
+                              "(e.g. --episodes 90000 --stop-at 20000)")
     compare.add_argument("--resume", action="store_true",
                          help="continue the newest interrupted comparison of --env in --storage; finished "
                               "trials are not redone")
@@ -179,7 +182,7 @@ def _compare(args: argparse.Namespace) -> int:
             env=args.env, algos=algos, seeds=list(range(args.seeds)), episodes=args.episodes,
             storage=args.storage, num_env_runners=args.num_env_runners, address=args.address,
             eval_interval_episodes=args.eval_interval, eval_episodes=args.eval_episodes, resume=args.resume,
-            time_limit=args.time_limit,
+            time_limit=args.time_limit, stop_at_episodes=args.stop_at,
         )
     except (ValueError, ConnectionError) as error:
         print(f"prefvec compare: error: {error}", file=sys.stderr)

@@ -30,6 +30,7 @@ from rllib_prefvec.harness.registry import get_algorithm, get_env
 COMMON_KEYS = ("episodes_total", "env_steps_total", "collision_rate", "success_rate", "episode_return_mean")
 EVAL_KEYS = ("collision_rate", "success_rate", "episode_return_mean", "num_episodes", "at_episodes")
 CHECKPOINT_INTERVAL_S = 120.0
+CHECKPOINTS_KEPT = 2
 OUTCOME_METRICS_FILE = "outcome_metrics.json"
 EXPERIMENT_PREFIX = "compare_"
 
@@ -116,7 +117,7 @@ def comparison_trainable(config: dict[str, Any]) -> None:
         last_checkpoint = time.monotonic()
         while True:
             metrics = trial_metrics(algorithm.train())
-            done = metrics["episodes_total"] >= settings.episodes
+            done = metrics["episodes_total"] >= config.get("stop_at_episodes", settings.episodes)
             if done or time.monotonic() - last_checkpoint >= CHECKPOINT_INTERVAL_S:
                 with tempfile.TemporaryDirectory() as directory:
                     save_trial(algorithm, directory)
@@ -177,6 +178,7 @@ def run_comparison(
     resume: bool = False,
     progress_interval_s: float = 10.0,
     time_limit: str = "terminal",
+    stop_at_episodes: int | None = None,
 ) -> ComparisonOutcome:
     """Train every algorithm of ``algos`` with every seed of ``seeds`` on ``env`` in one Tune run.
 
@@ -195,6 +197,8 @@ def run_comparison(
         progress_interval_s: seconds between progress lines per trial.
         time_limit: what the env's time limit does for every algorithm alike: ``"terminal"``
             (default, the paper's runs) or ``"truncate"`` (bootstrap there).
+        stop_at_episodes: stop every trial here instead of at ``episodes``, which the curriculum
+            still splits: e.g. the first 20,000 episodes of the paper's 90,000-episode runs.
     """
     env_entry = get_env(env)
     check_time_limit_mode(time_limit)
@@ -204,6 +208,8 @@ def run_comparison(
         raise ValueError("compare needs at least one algorithm and one seed")
     if episodes < 1 or num_env_runners < 0:
         raise ValueError(f"episodes must be >= 1 and num_env_runners >= 0; got {episodes}, {num_env_runners}")
+    if stop_at_episodes is not None and not 1 <= stop_at_episodes <= episodes:
+        raise ValueError(f"--stop-at must be in [1, --episodes={episodes}]; got {stop_at_episodes}")
     storage_path = Path(storage).expanduser().resolve()
     previous = latest_experiment(storage_path, env) if resume else None
     if resume and previous is None:
@@ -234,15 +240,18 @@ def run_comparison(
                                                                             episodes),
                     "eval_episodes": eval_episodes or env_entry.eval_episodes,
                     "time_limit": time_limit,
+                    "stop_at_episodes": stop_at_episodes or episodes,
                 },
                 tune_config=tune.TuneConfig(trial_name_creator=_trial_name, trial_dirname_creator=_trial_name),
                 run_config=tune.RunConfig(
                     name=name,
                     storage_path=str(storage_path),
                     failure_config=tune.FailureConfig(max_failures=0),
-                    # A PrefVeC checkpoint holds its replay buffer: keep the newest one only.
-                    checkpoint_config=tune.CheckpointConfig(num_to_keep=1),
-                    callbacks=[ProgressPrinter(budget_episodes=episodes, interval_s=progress_interval_s)],
+                    # A checkpoint holds the replay buffer, so only a few are kept: two, so that a
+                    # run killed while it writes one resumes from the one before.
+                    checkpoint_config=tune.CheckpointConfig(num_to_keep=CHECKPOINTS_KEPT),
+                    callbacks=[ProgressPrinter(budget_episodes=stop_at_episodes or episodes,
+                                               interval_s=progress_interval_s)],
                     verbose=0,
                 ),
             )

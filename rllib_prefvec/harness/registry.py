@@ -27,6 +27,9 @@ class EnvEntry:
         max_episode_steps: the env's time limit in steps.
         num_actions: size of the env's Discrete action space.
         evaluation_env_config: env config of the evaluation env (it shares the trial's process).
+        network_architecture: the network of PrefVeC's ψ heads and of DQN's Q-network: ``"mlp"``
+            (the paper's 64-32) or ``"ego_attention"`` (rl-agents' ego-attention network, for
+            vehicle-list observations).
     """
 
     name: str
@@ -39,6 +42,7 @@ class EnvEntry:
     max_episode_steps: int = 20
     num_actions: int = 5
     evaluation_env_config: tuple[tuple[str, Any], ...] = ()
+    network_architecture: str = "mlp"
 
 
 @dataclass(frozen=True)
@@ -84,6 +88,8 @@ ENVS: dict[str, EnvEntry] = {
         psi_output_activation="linear",
         max_episode_steps=13,
         num_actions=3,
+        # The paper's Intersection networks (§VII-A): the social-attention DQN of rl-agents.
+        network_architecture="ego_attention",
     ),
     "merge": EnvEntry(
         name="merge",
