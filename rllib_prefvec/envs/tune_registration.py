@@ -25,6 +25,7 @@ from ray.tune.registry import ENV_CREATOR, _global_registry, register_env
 
 from rllib_prefvec.envs import GRIDWORLD_ID, INTERSECTION_ID, MERGE_ID
 from rllib_prefvec.envs.time_limit import make_with_time_limit
+from rllib_prefvec.envs.user_envs import resolve_env_id
 
 PREFVEC_ENV_IDS = (GRIDWORLD_ID, INTERSECTION_ID, MERGE_ID)
 
@@ -59,10 +60,10 @@ class EnvErrorReporter(gym.Wrapper):
 
 
 def make_env(gym_id: str, env_config: dict[str, Any] | None = None, error_dir: str | None = None) -> gym.Env:
-    """Create ``gym_id`` with ``env_config`` as keyword arguments, importing its package first."""
+    """Create ``gym_id`` (an id, ``module:id`` or ``module:Class``) with ``env_config`` as keyword arguments."""
     import rllib_prefvec.envs  # noqa: F401  (registers the prefvec ids in this process)
 
-    env = make_with_time_limit(gym_id, **dict(env_config or {}))
+    env = make_with_time_limit(resolve_env_id(gym_id), **dict(env_config or {}))
     return EnvErrorReporter(env, error_dir) if error_dir else env
 
 
@@ -91,7 +92,7 @@ def read_env_contract(env: str | Callable[[dict], gym.Env] | None, env_config: d
     if isinstance(env, str) and _global_registry.contains(ENV_CREATOR, env):
         instance = _global_registry.get(ENV_CREATOR, env)(dict(env_config))
     elif isinstance(env, str):
-        instance = gym.make(env, **dict(env_config))
+        instance = gym.make(resolve_env_id(env), **dict(env_config))
     else:
         instance = env(dict(env_config))
     try:

@@ -11,7 +11,9 @@ Exit codes: 0 done, 1 the trial failed, 2 bad input.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+from pathlib import Path
 from typing import Sequence
 
 from rllib_prefvec.harness.cluster import check_cluster_address
@@ -40,6 +42,22 @@ def _non_negative_int(text: str) -> int:
     if value < 0:
         raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
     return value
+
+
+def check_storage(storage: str) -> None:
+    """Create the ``--storage`` folder now, so a path that cannot be used fails before Ray starts.
+
+    URIs (``s3://...``) are left to Tune's pyarrow file systems.
+    """
+    if "://" in storage:
+        return
+    path = Path(storage).expanduser()
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ValueError(f"--storage {storage}: cannot create this folder ({error.strerror or error})") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise ValueError(f"--storage {storage}: this folder is not writable")
 
 
 class _OneLineErrorParser(argparse.ArgumentParser):
@@ -166,6 +184,7 @@ def _compare(args: argparse.Namespace) -> int:
             get_algorithm(algo)
         if len(set(algos)) != len(algos):
             raise ValueError(f"--algos names an algorithm twice: {args.algos}")
+        check_storage(args.storage)
         if args.address is not None:
             check_cluster_address(args.address)
     except (ValueError, ConnectionError) as error:
@@ -223,6 +242,7 @@ def _train(args: argparse.Namespace) -> int:
     try:
         get_env(args.env)
         get_algorithm(args.algo)
+        check_storage(args.storage)
         if args.address is not None:
             check_cluster_address(args.address)
     except (ValueError, ConnectionError) as error:

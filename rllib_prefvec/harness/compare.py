@@ -24,7 +24,7 @@ from rllib_prefvec.envs.time_limit import check_time_limit_mode
 from rllib_prefvec.harness.cluster import check_cluster_address, cpus_per_env_runner, init_ray
 from rllib_prefvec.harness.metrics_callback import EpisodeOutcomeMetrics
 from rllib_prefvec.harness.training import ProgressPrinter, TrialSettings, build_algorithm_config
-from rllib_prefvec.harness.registry import get_algorithm, get_env
+from rllib_prefvec.harness.registry import folder_name, get_algorithm, get_env
 
 # What every trial reports to Tune (docs/design.md, "Result keys"); PrefVeC adds its curriculum and replay share.
 COMMON_KEYS = ("episodes_total", "env_steps_total", "collision_rate", "success_rate", "episode_return_mean")
@@ -159,7 +159,7 @@ def _trial_name(trial) -> str:
 
 def latest_experiment(storage: str | Path, env: str) -> Path | None:
     """The newest ``compare_<env>_*`` experiment in ``storage`` (what ``--resume`` continues)."""
-    candidates = sorted(Path(storage).expanduser().resolve().glob(f"{EXPERIMENT_PREFIX}{env}_*"))
+    candidates = sorted(Path(storage).expanduser().resolve().glob(f"{EXPERIMENT_PREFIX}{folder_name(env)}_*"))
     candidates = [path for path in candidates if tune.Tuner.can_restore(str(path))]
     return candidates[-1] if candidates else None
 
@@ -224,7 +224,7 @@ def run_comparison(
                                        resume_errored=True)
             experiment_path = previous
         else:
-            name = f"{EXPERIMENT_PREFIX}{env}_{time.strftime('%Y%m%d-%H%M%S')}"
+            name = f"{EXPERIMENT_PREFIX}{folder_name(env)}_{time.strftime('%Y%m%d-%H%M%S')}"
             experiment_path = storage_path / name
             tuner = tune.Tuner(
                 trainable(),

@@ -7,7 +7,9 @@ PrefVeC variants and baselines are added here; the CLI code does not change.
 
 from __future__ import annotations
 
+import functools
 import importlib
+import re
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -154,11 +156,52 @@ ALGORITHMS: dict[str, AlgorithmEntry] = {
 }
 
 
+def folder_name(env: str) -> str:
+    """``env`` as a piece of a folder name: your own env's ``module:Class`` or ``ns/Name-v0`` flattened."""
+    return re.sub(r"[^A-Za-z0-9._-]", "_", env)
+
+
 def get_env(name: str) -> EnvEntry:
-    """The env entry called ``name``; ValueError listing the known names otherwise."""
-    if name not in ENVS:
-        raise ValueError(f"unknown env {name!r}; choose one of: {', '.join(sorted(ENVS))}")
-    return ENVS[name]
+    """The env entry called ``name``: a built-in one, or your own env (a gymnasium id or ``module:Class``).
+
+    Raises ValueError listing the known names, or naming what your env lacks of the contract.
+    """
+    if name in ENVS:
+        return ENVS[name]
+    if "/" in name or ":" in name:
+        return user_env_entry(name)
+    raise ValueError(f"unknown env {name!r}; choose one of: {', '.join(sorted(ENVS))}, "
+                     "or your own env as a gymnasium id or module:Class (docs/own-env.md)")
+
+
+@functools.lru_cache(maxsize=None)
+def user_env_entry(name: str) -> EnvEntry:
+    """The entry of your own env ``name``, read from the env itself (built once, checked, closed).
+
+    ψ's output is a sigmoid when the env declares every ``feature_max_discounted_sum`` ≤ 1, else
+    linear; ``static_curriculum`` (for PrefVeC_S) and the time limit come from the env.
+    """
+    from rllib_prefvec.envs.user_envs import check_env_contract, resolve_env_id
+
+    env = check_env_contract(resolve_env_id(name))
+    try:
+        base = env.unwrapped
+        max_steps = (env.spec.max_episode_steps if env.spec else None) or getattr(base, "max_episode_steps", None)
+        if not max_steps:
+            raise ValueError(f"env {name}: declare its time limit, as max_episode_steps at its gymnasium "
+                             "registration or as a max_episode_steps attribute (docs/own-env.md)")
+        sums = getattr(base, "feature_max_discounted_sum", None)
+        return EnvEntry(
+            name=name,
+            gym_id=name,
+            description=f"your env {name}",
+            static_curriculum=tuple(tuple(float(x) for x in row) for row in getattr(base, "static_curriculum", ())),
+            psi_output_activation="sigmoid" if sums is not None and max(sums) <= 1.0 else "linear",
+            max_episode_steps=int(max_steps),
+            num_actions=int(env.action_space.n),
+        )
+    finally:
+        env.close()
 
 
 def get_algorithm(name: str) -> AlgorithmEntry:

@@ -32,6 +32,9 @@ class Trial:
 
 def load_trials(experiment_dir: str | Path) -> list[Trial]:
     """Every trial of ``experiment_dir`` that has reported at least once, in a stable order."""
+    if not Path(experiment_dir).is_dir():
+        raise ValueError(f"{experiment_dir} is not a folder: pass the experiment folder `prefvec compare` "
+                         "printed (<storage>/compare_<env>_<time>)")
     trials = []
     for trial_dir in sorted(Path(experiment_dir).iterdir()):
         params_file, progress_file = trial_dir / "params.json", trial_dir / "progress.csv"

@@ -20,7 +20,7 @@ from rllib_prefvec.harness.cluster import check_cluster_address, cpus_per_env_ru
 from rllib_prefvec.envs.time_limit import check_time_limit_mode
 from rllib_prefvec.envs.tune_registration import read_env_errors, register_tune_env
 from rllib_prefvec.harness.metrics_callback import EVALUATE_ON_DEMAND, EpisodeOutcomeMetrics
-from rllib_prefvec.harness.registry import EnvEntry, get_algorithm, get_env
+from rllib_prefvec.harness.registry import EnvEntry, folder_name, get_algorithm, get_env
 
 
 @dataclass(frozen=True)
@@ -156,7 +156,7 @@ def run_training(
     started_ray = init_ray(address)
     try:
         storage_path = Path(storage).expanduser().resolve()
-        name = f"train_{env}_{algo}_seed{seed}_{time.strftime('%Y%m%d-%H%M%S')}"
+        name = f"train_{folder_name(env)}_{algo}_seed{seed}_{time.strftime('%Y%m%d-%H%M%S')}"
         experiment_path = storage_path / name
         settings = TrialSettings(
             env=env_entry,

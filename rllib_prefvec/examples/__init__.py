@@ -1,0 +1,1 @@
+"""Example envs that keep the env contract (docs/own-env.md)."""
