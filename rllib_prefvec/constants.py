@@ -27,3 +27,11 @@ IS_WEIGHT_NORMALIZATIONS = ("batch_max", "buffer_min")
 
 # Result key of the sampled training batches' composition: replay/<feature>_fraction.
 REPLAY = "replay"
+
+# Why PrefVeC trains on one learner (PrefVeCConfig.validate and the CLI say it before Ray starts).
+ONE_LEARNER_ONLY = (
+    "PrefVeC trains on one learner (num_learners 0 or 1): with several, RLlib's DDP would average "
+    "the summed SF loss's gradients over the batch shards (halving them before the [-1, 1] clamp) "
+    "and each learner would return wPER priorities for its shard only; more env runners are what "
+    "speeds a trial up (docs/cluster.md)"
+)

@@ -27,7 +27,7 @@ def run_cli(argv) -> int:
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--env", "nowhere", "--algo", "dqn", "--episodes", "10"], "unknown env 'nowhere'; choose one of: gridworld, intersection, merge"),
+        (["--env", "nowhere", "--algo", "dqn", "--episodes", "10"], "unknown env 'nowhere'; choose one of: gridworld, intersection, merge, or your own env"),
         (["--env", "gridworld", "--algo", "nope", "--episodes", "10"], "unknown algorithm 'nope'; choose one of:"),
         (["--env", "gridworld", "--algo", "dqn", "--episodes", "0"], "expected a positive integer, got 0"),
         (["--env", "gridworld", "--algo", "dqn", "--episodes", "-5"], "expected a positive integer, got -5"),
@@ -35,6 +35,10 @@ def run_cli(argv) -> int:
         (["--env", "gridworld", "--algo", "dqn", "--episodes", "10", "--num-env-runners", "-1"], "expected an integer >= 0"),
         (["--env", "gridworld", "--algo", "dqn", "--episodes", "10", "--address", "127.0.0.1:PORT"], "cannot reach a Ray cluster at 127.0.0.1:"),
         (["--env", "gridworld", "--algo", "dqn", "--episodes", "10", "--address", "nonsense"], "is not of the form HOST:PORT"),
+        (["--env", "gridworld", "--algo", "prefvec_d", "--episodes", "10", "--num-learners", "2"],
+         "--num-learners 2 with prefvec_d: PrefVeC trains on one learner"),
+        (["--env", "gridworld", "--algo", "dqn", "--episodes", "10", "--storage", "/proc/no/such"],
+         "--storage /proc/no/such: cannot create this folder"),
         (["--env", "gridworld", "--algo", "dqn", "--episodes", "10", "--time-limit", "bootstrap"],
          "argument --time-limit: invalid choice: 'bootstrap' (choose from 'terminal', 'truncate')"),
     ],
@@ -55,7 +59,8 @@ def test_console_script_reports_bad_input_without_importing_ray():
     )
     completed = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=60)
     assert completed.returncode == EXIT_BAD_INPUT, completed.stderr
-    assert completed.stderr.strip() == "prefvec train: error: unknown env 'x'; choose one of: gridworld, intersection, merge"
+    assert completed.stderr.strip() == ("prefvec train: error: unknown env 'x'; choose one of: gridworld, intersection, "
+                                        "merge, or your own env as a gymnasium id or module:Class (docs/own-env.md)")
 
 
 @pytest.mark.parametrize(
@@ -82,3 +87,18 @@ def test_run_training_rejects_a_stop_past_the_budget_before_ray_starts(tmp_path)
     with pytest.raises(ValueError, match=r"stop_episodes must be in \[1, episodes=10\]; got 20"):
         run_training(env="gridworld", algo="prefvec_d", episodes=10, stop_episodes=20, storage=tmp_path)
     assert "ray" not in _sys.modules or not __import__("ray").is_initialized()
+
+
+def test_report_on_a_missing_folder_says_what_to_pass(tmp_path, capsys):
+    assert run_cli(["report", str(tmp_path / "nowhere")]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "pass the experiment folder `prefvec compare` printed" in err
+
+
+def test_compare_rejects_a_stop_past_the_budget_and_more_learners_than_prefvec_takes(tmp_path, capsys):
+    base = ["compare", "--env", "gridworld", "--seeds", "1", "--episodes", "10", "--storage", str(tmp_path)]
+    assert run_cli([*base, "--algos", "dqn,prefvec_s", "--num-learners", "3"]) == EXIT_BAD_INPUT
+    assert "--num-learners 3 with prefvec_s" in capsys.readouterr().err
+    assert run_cli([*base, "--algos", "dqn", "--stop-at", "20"]) == EXIT_BAD_INPUT
+    assert "--stop-at must be in [1, --episodes=10]; got 20" in capsys.readouterr().err
+    assert "ray" not in sys.modules or not sys.modules["ray"].is_initialized()

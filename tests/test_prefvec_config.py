@@ -106,6 +106,21 @@ def test_bad_training_settings_are_rejected_with_a_fix(training, message):
         gridworld().training(**training).validate()
 
 
+@pytest.mark.parametrize("training, message", [
+    ({"psi_architecture": "transformer"}, r"psi_architecture=...\) must be one of \('mlp', 'ego_attention'\)"),
+    ({"psi_ego_attention": {"heads": 4}}, r"psi_ego_attention=...\) has unknown keys \['heads'\]"),
+])
+def test_bad_network_settings_are_rejected_with_a_fix(training, message):
+    with pytest.raises(ValueError, match=message):
+        gridworld().training(**training).validate()
+
+
+def test_more_than_one_learner_is_refused_saying_why():
+    gridworld().learners(num_learners=1).validate()
+    with pytest.raises(ValueError, match=r"num_learners=2: PrefVeC trains on one learner .* DDP would average"):
+        gridworld().learners(num_learners=2).validate()
+
+
 def test_n_step_other_than_one_is_rejected():
     with pytest.raises(ValueError, match="n_step must be 1"):
         gridworld().training(n_step=3).validate()

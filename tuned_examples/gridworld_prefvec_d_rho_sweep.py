@@ -5,12 +5,18 @@ and `tune.run(PrefVeC, config=...)` runs one trial per (ρ, seed). Each trial re
 keys of docs/design.md, "Result keys" (through the same metrics callback `prefvec train` uses) and its curriculum.
 
 How to run:
-    .venv/bin/python tuned_examples/gridworld_prefvec_d_rho_sweep.py [--episodes 2000] \
+    .venv/bin/python tuned_examples/gridworld_prefvec_d_rho_sweep.py [--episodes 6000] \
         [--rhos 0.05,0.1,0.3] [--seeds 3] [--storage prefvec_results]
+
+The default budget, 6,000 episodes, is the smallest that trained PrefVeC_D in every seed tried:
+each of the 6 tasks gets 1,000 episodes, enough to fill its 1,280-transition warm-up (at 2,000
+episodes no task does, and every trial stays untrained).
 
 Results to expect: one trial per (ρ, seed) in <storage>/gridworld_rho_sweep; the table printed at
 the end has the last evaluation success/collision rate, the number of tasks the rule built and its
-last preference per trial. No sweep was run at a useful budget yet (the test runs 2 iterations).
+last preference per trial. At ρ = 0.1 and 6,000 episodes PrefVeC_D solved GridWorld in 3 of 3
+seeds, first at 3,013–3,527 episodes (docs/results-gridworld.md, "Smaller budgets"); the other ρ
+values have not been run at this budget yet.
 """
 
 from __future__ import annotations
@@ -50,7 +56,7 @@ def run_sweep(episodes: int, rhos: list[float], seeds: list[int], storage: str,
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=2000)
+    parser.add_argument("--episodes", type=int, default=6000)
     parser.add_argument("--rhos", default="0.05,0.1,0.3")
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--storage", default="prefvec_results")

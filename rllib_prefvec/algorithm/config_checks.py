@@ -10,7 +10,8 @@ from rllib_prefvec import curriculum as imc
 from rllib_prefvec.algorithm.prefvec_loss import LOSS_REDUCTIONS, TD_LOSSES
 from rllib_prefvec.algorithm.successor_features_module import (EGO_ATTENTION_DEFAULTS, OUTPUT_ACTIVATIONS,
                                                                PSI_ARCHITECTURES, PSI_NETWORKS)
-from rllib_prefvec.constants import AFTER_TARGET, CURRICULUM_MODES, IS_WEIGHT_NORMALIZATIONS, STATE_SAMPLING
+from rllib_prefvec.constants import (AFTER_TARGET, CURRICULUM_MODES, IS_WEIGHT_NORMALIZATIONS, ONE_LEARNER_ONLY,
+                                     STATE_SAMPLING)
 from rllib_prefvec.gpi import PRIORITY_MODES
 
 
@@ -24,6 +25,8 @@ def check_prefvec_config(config) -> None:
     def fail(message: str):
         raise ValueError(f"PrefVeCConfig: {message}")
 
+    if config.num_learners > 1:
+        fail(f"num_learners={config.num_learners}: {ONE_LEARNER_ONLY}")
     if config.curriculum_mode not in CURRICULUM_MODES:
         fail(f"curriculum(mode=...) must be one of {CURRICULUM_MODES}; got {config.curriculum_mode!r}")
     if not (isinstance(config.rho, (int, float)) and 0.0 < config.rho <= 1.0):

@@ -102,7 +102,7 @@ class PrefVeCConfig(DQNConfig):
         self.catch_up_updates = True
         self.rollout_fragment_length = 16
         # Checkpoints hold the env runner's open episodes and the replay buffer, so that a resumed
-        # run continues exactly (README, "Checkpoints and resume").
+        # run continues exactly (docs/guide.md, "Checkpoints and resume").
         self.env_runner_cls = ResumableEnvRunner
         self.store_buffer_in_checkpoints = True
         self.min_sample_timesteps_per_iteration = 250
@@ -224,7 +224,7 @@ class PrefVeCConfig(DQNConfig):
         """DQN's training settings plus PrefVeC's own.
 
         DQN's ``store_buffer_in_checkpoints`` is True by default here: checkpoints hold the replay
-        buffer, so a resumed run continues exactly (README, "Checkpoints and resume").
+        buffer, so a resumed run continues exactly (docs/guide.md, "Checkpoints and resume").
 
         Args:
             updates_per_episode: gradient updates per collected episode. Paper: 10.

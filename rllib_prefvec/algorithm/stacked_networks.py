@@ -188,9 +188,14 @@ class StackedEgoAttention(StackedHeads):
         absent = entities[:, :, self.presence_index] < 0.5  # (B, N)
         # rl-agents' embedding MLPs end in a ReLU too (they have no separate output layer).
         ego = torch.relu(apply_layers(layers["ego"], entities[:, 0]))  # (H, B, E)
-        others = torch.relu(apply_layers(layers["others"], entities[:, 1:].reshape(batch * (rows - 1), -1)))
         num_nets, size = ego.shape[0], ego.shape[-1]
         heads, per_head = self.attention_heads, size // self.attention_heads
+        # Only present vehicles are embedded (about half of Intersection's rows): an absent row's
+        # score is masked, so its softmax weight is exactly 0 and what it holds cannot matter.
+        others_in = entities[:, 1:].reshape(batch * (rows - 1), -1)
+        present = (~absent[:, 1:]).reshape(-1).nonzero().squeeze(1)
+        embedded = torch.relu(apply_layers(layers["others"], others_in.index_select(0, present)))  # (H, P, E)
+        others = embedded.new_zeros(num_nets, batch * (rows - 1), size).index_copy(1, present, embedded)
         all_rows = torch.cat([ego.unsqueeze(2), others.reshape(num_nets, batch, rows - 1, size)], dim=2)
         query = torch.bmm(ego, layers["query"]).reshape(num_nets, batch, heads, per_head)
         key = layers["key"].reshape(num_nets, size, heads, per_head)

@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 from typing import Sequence
 
+from rllib_prefvec.constants import ONE_LEARNER_ONLY
 from rllib_prefvec.harness.cluster import check_cluster_address
 from rllib_prefvec.envs.time_limit import TIME_LIMIT_MODES
 from rllib_prefvec.harness.registry import ALGORITHMS, ENVS, get_algorithm, get_env
@@ -60,6 +61,13 @@ def check_storage(storage: str) -> None:
         raise ValueError(f"--storage {storage}: this folder is not writable")
 
 
+def check_num_learners(algos: Sequence[str], num_learners: int) -> None:
+    """PrefVeC's variants train on one learner: refuse more before Ray starts."""
+    prefvec = [algo for algo in algos if get_algorithm(algo).build_config.startswith("rllib_prefvec.")]
+    if num_learners > 1 and prefvec:
+        raise ValueError(f"--num-learners {num_learners} with {', '.join(prefvec)}: {ONE_LEARNER_ONLY}")
+
+
 class _OneLineErrorParser(argparse.ArgumentParser):
     """argparse, but a bad argument prints one line (no usage dump) and exits with EXIT_BAD_INPUT."""
 
@@ -87,6 +95,9 @@ def build_parser() -> argparse.ArgumentParser:
                        help="evaluate every N training episodes (default: the env's, at most the budget)")
     train.add_argument("--eval-episodes", type=_positive_int, default=None,
                        help="episodes per evaluation (default: the env's)")
+    train.add_argument("--num-learners", type=_non_negative_int, default=0,
+                       help="RLlib learner processes per trial (default 0: learn in the trial's process); "
+                            "PrefVeC takes 0 or 1")
     train.add_argument("--time-limit", choices=TIME_LIMIT_MODES, default="terminal",
                        help="the env's time limit ends episodes as terminal (default, the paper's runs) "
                             "or truncates them (algorithms bootstrap there)")
@@ -106,6 +117,9 @@ def build_parser() -> argparse.ArgumentParser:
                          help="evaluate every N training episodes (default: the env's, at most the budget)")
     compare.add_argument("--eval-episodes", type=_positive_int, default=None,
                          help="episodes per evaluation (default: the env's)")
+    compare.add_argument("--num-learners", type=_non_negative_int, default=0,
+                       help="RLlib learner processes per trial (default 0: learn in the trial's process); "
+                            "PrefVeC takes 0 or 1")
     compare.add_argument("--time-limit", choices=TIME_LIMIT_MODES, default="terminal",
                          help="the env's time limit, the same for every algorithm: terminal (default, the "
                               "paper's runs) or truncate (bootstrap there)")
@@ -185,6 +199,7 @@ def _compare(args: argparse.Namespace) -> int:
         if len(set(algos)) != len(algos):
             raise ValueError(f"--algos names an algorithm twice: {args.algos}")
         check_storage(args.storage)
+        check_num_learners(algos, args.num_learners)
         if args.address is not None:
             check_cluster_address(args.address)
     except (ValueError, ConnectionError) as error:
@@ -201,7 +216,7 @@ def _compare(args: argparse.Namespace) -> int:
             env=args.env, algos=algos, seeds=list(range(args.seeds)), episodes=args.episodes,
             storage=args.storage, num_env_runners=args.num_env_runners, address=args.address,
             eval_interval_episodes=args.eval_interval, eval_episodes=args.eval_episodes, resume=args.resume,
-            time_limit=args.time_limit, stop_at_episodes=args.stop_at,
+            time_limit=args.time_limit, stop_at_episodes=args.stop_at, num_learners=args.num_learners,
         )
     except (ValueError, ConnectionError) as error:
         print(f"prefvec compare: error: {error}", file=sys.stderr)
@@ -243,6 +258,7 @@ def _train(args: argparse.Namespace) -> int:
         get_env(args.env)
         get_algorithm(args.algo)
         check_storage(args.storage)
+        check_num_learners([args.algo], args.num_learners)
         if args.address is not None:
             check_cluster_address(args.address)
     except (ValueError, ConnectionError) as error:
@@ -267,6 +283,7 @@ def _train(args: argparse.Namespace) -> int:
             eval_interval_episodes=args.eval_interval,
             eval_episodes=args.eval_episodes,
             time_limit=args.time_limit,
+            num_learners=args.num_learners,
         )
     except ConnectionError as error:  # the cluster refused this machine's Ray token
         print(f"prefvec train: error: {error}", file=sys.stderr)

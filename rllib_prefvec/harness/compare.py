@@ -59,6 +59,7 @@ def _settings(config: dict[str, Any], env_error_dir: str | None) -> TrialSetting
         eval_episodes=config["eval_episodes"],
         env_error_dir=env_error_dir,
         time_limit=config.get("time_limit", "terminal"),
+        num_learners=config.get("num_learners", 0),
     )
 
 
@@ -179,6 +180,7 @@ def run_comparison(
     progress_interval_s: float = 10.0,
     time_limit: str = "terminal",
     stop_at_episodes: int | None = None,
+    num_learners: int = 0,
 ) -> ComparisonOutcome:
     """Train every algorithm of ``algos`` with every seed of ``seeds`` on ``env`` in one Tune run.
 
@@ -199,6 +201,7 @@ def run_comparison(
             (default, the paper's runs) or ``"truncate"`` (bootstrap there).
         stop_at_episodes: stop every trial here instead of at ``episodes``, which the curriculum
             still splits: e.g. the first 20,000 episodes of the paper's 90,000-episode runs.
+        num_learners: RLlib's learner processes per trial (PrefVeC: 0 or 1).
     """
     env_entry = get_env(env)
     check_time_limit_mode(time_limit)
@@ -241,6 +244,7 @@ def run_comparison(
                     "eval_episodes": eval_episodes or env_entry.eval_episodes,
                     "time_limit": time_limit,
                     "stop_at_episodes": stop_at_episodes or episodes,
+                    "num_learners": num_learners,
                 },
                 tune_config=tune.TuneConfig(trial_name_creator=_trial_name, trial_dirname_creator=_trial_name),
                 run_config=tune.RunConfig(

@@ -38,6 +38,8 @@ class TrialSettings:
         env_error_dir: where env runners write the traceback of an env that raises (None: nowhere).
         time_limit: what the env's time limit does, the same for every algorithm: ``"terminal"``
             (the paper's runs) or ``"truncate"`` (bootstrap there).
+        num_learners: RLlib's learner processes (0: learn in the trial's own process; on a
+            cluster, one per GPU or node). PrefVeC takes 0 or 1.
     """
 
     env: EnvEntry
@@ -49,6 +51,7 @@ class TrialSettings:
     eval_episodes: int = 100
     env_error_dir: str | None = None
     time_limit: str = "terminal"
+    num_learners: int = 0
 
     @property
     def env_config(self) -> dict[str, Any]:
@@ -96,6 +99,7 @@ def build_algorithm_config(algo: str, settings: TrialSettings):
                 "env_config": {**settings.env_config, **dict(settings.env.evaluation_env_config)},
             },
         )
+        .learners(num_learners=settings.num_learners)
         # A crashing env must fail the trial, not be restarted silently (docs/design.md, "RLlib pitfalls met").
         .fault_tolerance(restart_failed_env_runners=False)
         .debugging(seed=settings.seed)
@@ -118,6 +122,7 @@ def run_training(
     progress_interval_s: float = 10.0,
     time_limit: str = "terminal",
     stop_episodes: int | None = None,
+    num_learners: int = 0,
 ) -> TrainingOutcome:
     """Train ``algo`` on ``env`` for ``episodes`` episodes as one Tune experiment.
 
@@ -139,6 +144,7 @@ def run_training(
             time limit does.
         stop_episodes: stop the trial here instead of at the budget (the curriculum still splits
             ``episodes``): e.g. the first 6,000 episodes of a 20,000-episode run, for ablations.
+        num_learners: RLlib's learner processes (PrefVeC: 0 or 1).
     """
     env_entry = get_env(env)
     get_algorithm(algo)
@@ -168,6 +174,7 @@ def run_training(
             eval_episodes=eval_episodes or env_entry.eval_episodes,
             env_error_dir=str(experiment_path / "env_errors"),
             time_limit=time_limit,
+            num_learners=num_learners,
         )
         config = build_algorithm_config(algo, settings)
         if training_overrides:
