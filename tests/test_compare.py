@@ -187,3 +187,59 @@ def test_a_resumed_prefvec_trial_continues_its_task_epsilon_buffer_and_evaluatio
     assert saved["metrics"]["next_eval_at"] > 40 and saved["metrics"]["latest_eval"]["num_episodes"] == 5
     np.testing.assert_array_equal(restored.pop("observations"), saved.pop("observations"))
     assert restored == saved
+
+
+@pytest.mark.integration
+def test_a_checkpoint_cut_off_mid_write_resumes_from_the_one_kept_before_it(tmp_path):
+    import ray
+    import torch
+    from ray.rllib.core import DEFAULT_MODULE_ID
+
+    from rllib_prefvec.harness.compare import (CHECKPOINTS_KEPT, checkpoint_is_complete, restore_newest_complete,
+                                               save_trial)
+    from rllib_prefvec.harness.registry import get_env
+    from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
+
+    assert CHECKPOINTS_KEPT == 2
+    settings = TrialSettings(env=get_env("gridworld"), episodes=300, seed=0, eval_interval_episodes=300,
+                             eval_episodes=2)
+
+    def weights(algo):
+        module = algo.learner_group._learner.module[DEFAULT_MODULE_ID].unwrapped()
+        return [p.detach().clone() for p in module.parameters()]
+
+    trial = tmp_path / "trial"
+    ray.init(num_cpus=1, include_dashboard=False)
+    try:
+        algo = build_algorithm_config("prefvec_d", settings).training(num_steps_sampled_before_learning_starts=64)
+        algo = algo.build_algo()
+        try:
+            saved = []
+            for index in range(2):  # two checkpoints, as Tune keeps them, with training between
+                for _ in range(3):
+                    algo.train()
+                save_trial(algo, str(trial / f"checkpoint_00000{index}"))
+                saved.append((weights(algo), algo.curriculum_state()))
+        finally:
+            algo.stop()
+        assert not all(torch.equal(a, b) for a, b in zip(saved[0][0], saved[1][0]))
+        newest = trial / "checkpoint_000001"
+        assert checkpoint_is_complete(newest)
+        # What a kill during the copy leaves: the biggest file cut short.
+        biggest = max((path for path in newest.rglob("*") if path.is_file()), key=lambda p: p.stat().st_size)
+        biggest.write_bytes(biggest.read_bytes()[: biggest.stat().st_size // 2])
+        assert not checkpoint_is_complete(newest)
+
+        resumed = build_algorithm_config("prefvec_d", settings).build_algo()
+        try:
+            with pytest.warns(UserWarning, match="checkpoint_000001 is incomplete .* resuming from .*checkpoint_000000"):
+                assert restore_newest_complete(resumed, newest) == trial / "checkpoint_000000"
+            assert all(torch.equal(a, b) for a, b in zip(weights(resumed), saved[0][0]))
+            assert resumed.curriculum_state() == saved[0][1]
+            (trial / "checkpoint_000000" / "checkpoint_manifest.json").unlink()
+            with pytest.raises(RuntimeError, match="no complete checkpoint"):
+                restore_newest_complete(resumed, newest)
+        finally:
+            resumed.stop()
+    finally:
+        ray.shutdown()

@@ -12,6 +12,7 @@ import json
 import os
 import tempfile
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -32,6 +33,7 @@ EVAL_KEYS = ("collision_rate", "success_rate", "episode_return_mean", "num_episo
 CHECKPOINT_INTERVAL_S = 120.0
 CHECKPOINTS_KEPT = 2
 OUTCOME_METRICS_FILE = "outcome_metrics.json"
+MANIFEST_FILE = "checkpoint_manifest.json"
 EXPERIMENT_PREFIX = "compare_"
 
 
@@ -88,10 +90,29 @@ def _outcome_metrics(algorithm) -> list[EpisodeOutcomeMetrics]:
 
 
 def save_trial(algorithm, directory: str) -> None:
-    """The algorithm's checkpoint, plus the metrics callback's window and evaluation schedule."""
+    """The algorithm's checkpoint, the metrics callback's window and evaluation schedule, and last a
+    manifest of every file's size, by which a restore tells a whole checkpoint from a cut-off one."""
     algorithm.save_to_path(directory)
     states = [callback.get_state() for callback in _outcome_metrics(algorithm)]
     Path(directory, OUTCOME_METRICS_FILE).write_text(json.dumps(states))
+    files = {str(path.relative_to(directory)): path.stat().st_size
+             for path in sorted(Path(directory).rglob("*")) if path.is_file()}
+    Path(directory, MANIFEST_FILE).write_text(json.dumps(files))
+
+
+def checkpoint_is_complete(directory: str | Path) -> bool:
+    """Whether every file ``save_trial``'s manifest lists is in ``directory`` at its size.
+
+    A run killed while Tune copies a checkpoint into the trial folder leaves files missing or
+    short; RLlib would restore what it finds of such a folder without a word.
+    """
+    manifest = Path(directory, MANIFEST_FILE)
+    try:
+        files = json.loads(manifest.read_text())
+    except (OSError, ValueError):
+        return False
+    return all(Path(directory, name).is_file() and Path(directory, name).stat().st_size == size
+               for name, size in files.items())
 
 
 def restore_trial(algorithm, directory: str) -> None:
@@ -103,6 +124,25 @@ def restore_trial(algorithm, directory: str) -> None:
             callback.set_state(state)
 
 
+def restore_newest_complete(algorithm, latest: str | Path) -> Path:
+    """Restore the newest complete checkpoint: ``latest`` (Tune's), else the one kept before it.
+
+    Tune keeps ``CHECKPOINTS_KEPT`` checkpoints per trial as ``checkpoint_<index>`` folders side by
+    side, so when the run was killed while writing ``latest`` the previous one is still there.
+    Raises RuntimeError when none is complete. Returns the folder restored.
+    """
+    latest = Path(latest)
+    siblings = sorted(latest.parent.glob("checkpoint_*"), reverse=True)
+    for candidate in [latest, *[path for path in siblings if path != latest]]:
+        if checkpoint_is_complete(candidate):
+            if candidate != latest:
+                warnings.warn(f"checkpoint {latest} is incomplete (the run stopped while writing it); "
+                              f"resuming from {candidate}", stacklevel=2)
+            restore_trial(algorithm, str(candidate))
+            return candidate
+    raise RuntimeError(f"no complete checkpoint to resume from in {latest.parent}")
+
+
 def comparison_trainable(config: dict[str, Any]) -> None:
     """Tune function trainable: trains ``config["algo"]`` on ``config["env"]`` until its episode budget."""
     trial_dir = tune.get_context().get_trial_dir()
@@ -111,9 +151,8 @@ def comparison_trainable(config: dict[str, Any]) -> None:
     settings = _settings(config, os.path.join(trial_dir, "env_errors") if trial_dir else None)
     algorithm = build_algorithm_config(config["algo"], settings).build_algo()
     checkpoint = tune.get_checkpoint()
-    if checkpoint is not None:  # a resumed trial continues where its last checkpoint left it
-        with checkpoint.as_directory() as directory:
-            restore_trial(algorithm, directory)
+    if checkpoint is not None:  # a resumed trial continues where its last complete checkpoint left it
+        restore_newest_complete(algorithm, checkpoint.path)
     try:
         last_checkpoint = time.monotonic()
         while True:
