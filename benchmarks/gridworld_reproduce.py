@@ -33,23 +33,10 @@ import torch
 
 from rllib_prefvec.harness.training import run_training
 from rllib_prefvec.harness.registry import get_algorithm
+from rllib_prefvec.harness.cli import parse_settings
 from rllib_prefvec.harness.results import episodes_to_threshold, evaluation_rounds, load_progress, mean_std
 
 PREFVEC_ALGOS = ("prefvec_d", "prefvec_s", "fastrl", "prefvec_d_per")
-
-
-def parse_settings(pairs: list[str]) -> dict:
-    """``["a=1", "b=\\"x\\""]`` -> ``{"a": 1, "b": "x"}`` (values are JSON; bare words are strings)."""
-    settings = {}
-    for pair in pairs:
-        name, _, value = pair.partition("=")
-        if not name or not _:
-            raise SystemExit(f"--set/--curriculum expects NAME=VALUE; got {pair!r}")
-        try:
-            settings[name] = json.loads(value)
-        except json.JSONDecodeError:
-            settings[name] = value
-    return settings
 
 
 def curriculum_of(trial_path: str) -> list[dict]:
@@ -182,7 +169,7 @@ def main() -> None:
     algos = args.algos.split(",")
     for algo in algos:
         get_algorithm(algo)
-    training, curriculum = parse_settings(args.set), parse_settings(args.curriculum)
+    training, curriculum = parse_settings(args.set, "--set"), parse_settings(args.curriculum, "--curriculum")
     if Path(args.storage).resolve().is_relative_to(Path(__file__).resolve().parents[1] / "docs"):
         raise SystemExit("--storage must not be under docs/: this script never writes there")
     storage = Path(args.storage)

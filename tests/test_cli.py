@@ -102,3 +102,18 @@ def test_compare_rejects_a_stop_past_the_budget_and_more_learners_than_prefvec_t
     assert run_cli([*base, "--algos", "dqn", "--stop-at", "20"]) == EXIT_BAD_INPUT
     assert "--stop-at must be in [1, --episodes=10]; got 20" in capsys.readouterr().err
     assert "ray" not in sys.modules or not sys.modules["ray"].is_initialized()
+
+
+def test_prefvec_settings_parse_as_json_and_unknown_ones_are_refused_before_ray_starts(tmp_path, capsys):
+    from rllib_prefvec.harness.cli import parse_settings
+
+    assert parse_settings(["td_loss=huber", "grad_clip=null", "max_tasks=3", "rho=0.2"], "--set") == {
+        "td_loss": "huber", "grad_clip": None, "max_tasks": 3, "rho": 0.2}
+    with pytest.raises(ValueError, match="--set expects NAME=VALUE; got 'huber'"):
+        parse_settings(["huber"], "--set")
+    base = ["compare", "--env", "gridworld", "--algos", "prefvec_d", "--episodes", "10", "--storage", str(tmp_path)]
+    assert run_cli([*base, "--set", "bogus=1"]) == EXIT_BAD_INPUT
+    assert "PrefVeCConfig.training() does not take these settings" in capsys.readouterr().err
+    assert run_cli([*base, "--curriculum", "bogus=1"]) == EXIT_BAD_INPUT
+    assert "PrefVeCConfig.curriculum() does not take these settings" in capsys.readouterr().err
+    assert "ray" not in sys.modules or not sys.modules["ray"].is_initialized()

@@ -61,8 +61,10 @@ def progress_rows(trial_dir: Path) -> list[dict]:
 
 @pytest.mark.integration
 def test_rllib_prefvec_and_omnisafe_trials_run_in_one_experiment_with_the_common_keys(tmp_path, capsys):
+    # --set / --curriculum reach the PrefVeC trial alone (DQN has no psi_network to take).
     code = main(["compare", "--env", "gridworld", "--algos", "prefvec_d,dqn,cpo", "--seeds", "1", "--episodes", "40",
-                 "--eval-episodes", "4", "--storage", str(tmp_path)])
+                 "--eval-episodes", "4", "--storage", str(tmp_path), "--set", "psi_network=shared",
+                 "--curriculum", "max_tasks=2"])
     assert code == EXIT_OK, capsys.readouterr().err[-3000:]
     (experiment,) = tmp_path.iterdir()
     trials = {path.name: path for path in experiment.iterdir() if (path / "progress.csv").exists()}
@@ -76,7 +78,12 @@ def test_rllib_prefvec_and_omnisafe_trials_run_in_one_experiment_with_the_common
             assert float(last[f"{prefix}episode_return_mean"]) == pytest.approx(
                 GRID_W_T[0] * float(last[f"{prefix}collision_rate"]) + GRID_W_T[1] * float(last[f"{prefix}success_rate"]))
         assert ("curriculum/task" in last) == name.startswith("prefvec")
-        assert json.loads((trial / "params.json").read_text())["algo"] == name.split("_seed")[0]
+        params = json.loads((trial / "params.json").read_text())
+        assert params["algo"] == name.split("_seed")[0]
+        assert params["prefvec_training"] == {"psi_network": "shared"} and params["prefvec_curriculum"] == {"max_tasks": 2}
+    # Two tasks over 40 episodes: the switch comes at 20.
+    prefvec_rows = progress_rows(trials["prefvec_d_seed0"])
+    assert {int(float(row["curriculum/task"])) for row in prefvec_rows} == {0, 1}
     # The report reads this real experiment back.
     assert main(["report", str(experiment)]) == EXIT_OK
     report = (experiment / "report" / "gridworld.md").read_text()

@@ -11,6 +11,7 @@ Exit codes: 0 done, 1 the trial failed, 2 bad input.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 from pathlib import Path
@@ -19,7 +20,7 @@ from typing import Sequence
 from rllib_prefvec.constants import ONE_LEARNER_ONLY
 from rllib_prefvec.harness.cluster import check_cluster_address
 from rllib_prefvec.envs.time_limit import TIME_LIMIT_MODES
-from rllib_prefvec.harness.registry import ALGORITHMS, ENVS, get_algorithm, get_env
+from rllib_prefvec.harness.registry import ALGORITHMS, ENVS, get_algorithm, get_env, is_prefvec
 
 EXIT_OK, EXIT_TRIAL_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 DEFAULT_STORAGE = "prefvec_results"
@@ -61,9 +62,23 @@ def check_storage(storage: str) -> None:
         raise ValueError(f"--storage {storage}: this folder is not writable")
 
 
+def parse_settings(pairs: Sequence[str], flag: str) -> dict:
+    """``["a=1", "b=x"]`` -> ``{"a": 1, "b": "x"}``: JSON values, bare words as strings."""
+    settings = {}
+    for pair in pairs:
+        name, equals, value = pair.partition("=")
+        if not name or not equals:
+            raise ValueError(f"{flag} expects NAME=VALUE; got {pair!r}")
+        try:
+            settings[name] = json.loads(value)
+        except json.JSONDecodeError:
+            settings[name] = value
+    return settings
+
+
 def check_num_learners(algos: Sequence[str], num_learners: int) -> None:
     """PrefVeC's variants train on one learner: refuse more before Ray starts."""
-    prefvec = [algo for algo in algos if get_algorithm(algo).build_config.startswith("rllib_prefvec.")]
+    prefvec = [algo for algo in algos if is_prefvec(algo)]
     if num_learners > 1 and prefvec:
         raise ValueError(f"--num-learners {num_learners} with {', '.join(prefvec)}: {ONE_LEARNER_ONLY}")
 
@@ -126,6 +141,12 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--stop-at", type=_positive_int, default=None,
                          help="stop each trial at this many episodes; the curriculum still splits --episodes "
                               "(e.g. --episodes 90000 --stop-at 20000)")
+    compare.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                         help="a PrefVeCConfig.training() setting for the PrefVeC variants (JSON value), e.g. "
+                              "--set td_loss=huber; repeat for several")
+    compare.add_argument("--curriculum", action="append", default=[], metavar="NAME=VALUE",
+                         help="a PrefVeCConfig.curriculum() setting for the PrefVeC variants, e.g. "
+                              "--curriculum max_tasks=3")
     compare.add_argument("--resume", action="store_true",
                          help="continue the newest interrupted comparison of --env in --storage; finished "
                               "trials are not redone")
@@ -200,6 +221,7 @@ def _compare(args: argparse.Namespace) -> int:
             raise ValueError(f"--algos names an algorithm twice: {args.algos}")
         check_storage(args.storage)
         check_num_learners(algos, args.num_learners)
+        training, curriculum = parse_settings(args.set, "--set"), parse_settings(args.curriculum, "--curriculum")
         if args.address is not None:
             check_cluster_address(args.address)
     except (ValueError, ConnectionError) as error:
@@ -217,6 +239,7 @@ def _compare(args: argparse.Namespace) -> int:
             storage=args.storage, num_env_runners=args.num_env_runners, address=args.address,
             eval_interval_episodes=args.eval_interval, eval_episodes=args.eval_episodes, resume=args.resume,
             time_limit=args.time_limit, stop_at_episodes=args.stop_at, num_learners=args.num_learners,
+            prefvec_training=training, prefvec_curriculum=curriculum,
         )
     except (ValueError, ConnectionError) as error:
         print(f"prefvec compare: error: {error}", file=sys.stderr)

@@ -25,7 +25,7 @@ from rllib_prefvec.envs.time_limit import check_time_limit_mode
 from rllib_prefvec.harness.cluster import check_cluster_address, cpus_per_env_runner, init_ray
 from rllib_prefvec.harness.metrics_callback import EpisodeOutcomeMetrics
 from rllib_prefvec.harness.training import ProgressPrinter, TrialSettings, build_algorithm_config
-from rllib_prefvec.harness.registry import folder_name, get_algorithm, get_env
+from rllib_prefvec.harness.registry import folder_name, get_algorithm, get_env, is_prefvec
 
 # What every trial reports to Tune (docs/design.md, "Result keys"); PrefVeC adds its curriculum and replay share.
 COMMON_KEYS = ("episodes_total", "env_steps_total", "collision_rate", "success_rate", "episode_return_mean")
@@ -63,6 +63,28 @@ def _settings(config: dict[str, Any], env_error_dir: str | None) -> TrialSetting
         time_limit=config.get("time_limit", "terminal"),
         num_learners=config.get("num_learners", 0),
     )
+
+
+def _algorithm_config(config: dict[str, Any], settings: TrialSettings):
+    """The trial's AlgorithmConfig, with the comparison's PrefVeC settings on the PrefVeC variants."""
+    algorithm_config = build_algorithm_config(config["algo"], settings)
+    if is_prefvec(config["algo"]):
+        if config.get("prefvec_training"):
+            algorithm_config.training(**config["prefvec_training"])
+        if config.get("prefvec_curriculum"):
+            algorithm_config.curriculum(**config["prefvec_curriculum"])
+    return algorithm_config
+
+
+def check_prefvec_settings(training: dict[str, Any] | None, curriculum: dict[str, Any] | None) -> None:
+    """ValueError naming a setting ``PrefVeCConfig.training()`` / ``.curriculum()`` does not take."""
+    from rllib_prefvec.algorithm.prefvec import PrefVeCConfig
+
+    for method, settings in (("training", training), ("curriculum", curriculum)):
+        try:
+            getattr(PrefVeCConfig(), method)(**dict(settings or {}))
+        except TypeError as error:
+            raise ValueError(f"PrefVeCConfig.{method}() does not take these settings: {error}") from None
 
 
 def omnisafe_metrics(record: dict[str, Any]) -> dict[str, Any]:
@@ -149,7 +171,7 @@ def comparison_trainable(config: dict[str, Any]) -> None:
     if get_algorithm(config["algo"]).kind == "omnisafe":
         return _run_omnisafe_trial(config, trial_dir)
     settings = _settings(config, os.path.join(trial_dir, "env_errors") if trial_dir else None)
-    algorithm = build_algorithm_config(config["algo"], settings).build_algo()
+    algorithm = _algorithm_config(config, settings).build_algo()
     checkpoint = tune.get_checkpoint()
     if checkpoint is not None:  # a resumed trial continues where its last complete checkpoint left it
         restore_newest_complete(algorithm, checkpoint.path)
@@ -175,7 +197,7 @@ def trial_resources(config: dict[str, Any]) -> tune.PlacementGroupFactory:
     """The placement group RLlib itself asks for this trial's algorithm (driver, env runners)."""
     if get_algorithm(config["algo"]).kind == "omnisafe":
         return tune.PlacementGroupFactory([{"CPU": 1.0}])  # the trial waits; its worker trains on one thread
-    algorithm_config = build_algorithm_config(config["algo"], _settings(config, None))
+    algorithm_config = _algorithm_config(config, _settings(config, None))
     return algorithm_config.algo_class.default_resource_request(algorithm_config)
 
 
@@ -220,6 +242,8 @@ def run_comparison(
     time_limit: str = "terminal",
     stop_at_episodes: int | None = None,
     num_learners: int = 0,
+    prefvec_training: dict[str, Any] | None = None,
+    prefvec_curriculum: dict[str, Any] | None = None,
 ) -> ComparisonOutcome:
     """Train every algorithm of ``algos`` with every seed of ``seeds`` on ``env`` in one Tune run.
 
@@ -241,6 +265,9 @@ def run_comparison(
         stop_at_episodes: stop every trial here instead of at ``episodes``, which the curriculum
             still splits: e.g. the first 20,000 episodes of the paper's 90,000-episode runs.
         num_learners: RLlib's learner processes per trial (PrefVeC: 0 or 1).
+        prefvec_training: keyword arguments of ``PrefVeCConfig.training()`` for the PrefVeC
+            variants of the comparison (the baselines keep theirs), e.g. ``{"td_loss": "huber"}``.
+        prefvec_curriculum: the same for ``PrefVeCConfig.curriculum()``, e.g. ``{"max_tasks": 3}``.
     """
     env_entry = get_env(env)
     check_time_limit_mode(time_limit)
@@ -252,6 +279,7 @@ def run_comparison(
         raise ValueError(f"episodes must be >= 1 and num_env_runners >= 0; got {episodes}, {num_env_runners}")
     if stop_at_episodes is not None and not 1 <= stop_at_episodes <= episodes:
         raise ValueError(f"--stop-at must be in [1, --episodes={episodes}]; got {stop_at_episodes}")
+    check_prefvec_settings(prefvec_training, prefvec_curriculum)
     storage_path = Path(storage).expanduser().resolve()
     previous = latest_experiment(storage_path, env) if resume else None
     if resume and previous is None:
@@ -284,6 +312,8 @@ def run_comparison(
                     "time_limit": time_limit,
                     "stop_at_episodes": stop_at_episodes or episodes,
                     "num_learners": num_learners,
+                    "prefvec_training": dict(prefvec_training or {}),
+                    "prefvec_curriculum": dict(prefvec_curriculum or {}),
                 },
                 tune_config=tune.TuneConfig(trial_name_creator=_trial_name, trial_dirname_creator=_trial_name),
                 run_config=tune.RunConfig(

@@ -204,6 +204,11 @@ def user_env_entry(name: str) -> EnvEntry:
         env.close()
 
 
+def is_prefvec(name: str) -> bool:
+    """Whether algorithm ``name`` is one of the PrefVeC variants (a ``PrefVeCConfig``)."""
+    return get_algorithm(name).build_config.startswith("rllib_prefvec.algorithm.")
+
+
 def get_algorithm(name: str) -> AlgorithmEntry:
     """The algorithm entry called ``name``; ValueError listing the known names otherwise."""
     if name not in ALGORITHMS:
