@@ -78,12 +78,16 @@ def sampling_steps_per_s(env_name: str, num_env_runners: int, steps_per_runner: 
         algo.stop()
 
 
-def learner_updates_per_s(env_name: str, seconds: float, fill_steps: int = 400) -> float:
-    """PrefVeC_D's learner on ``env_name``'s networks: minibatch updates/s (batch 128, 6 heads), 1 core."""
+def learner_updates_per_s(env_name: str, seconds: float, fill_steps: int = 400, **training) -> float:
+    """PrefVeC_D's learner on ``env_name``'s networks: minibatch updates/s (batch 128, 6 heads), 1 core.
+
+    ``training``: PrefVeCConfig.training() settings on top of the env's (e.g. ``psi_architecture``).
+    """
     from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
 
     settings = TrialSettings(env=ENVS[env_name], episodes=10**9, num_env_runners=0)
-    algo = build_algorithm_config("prefvec_d", settings).evaluation(evaluation_interval=None).build_algo()
+    config = build_algorithm_config("prefvec_d", settings).evaluation(evaluation_interval=None)
+    algo = config.training(**training).build_algo()
     try:
         algo.local_replay_buffer.add(algo.env_runner.sample(num_timesteps=fill_steps, random_actions=True))
         per_call = algo.config.updates_per_learner_call

@@ -24,7 +24,7 @@ import numpy as np
 import torch
 
 import rllib_prefvec  # noqa: F401  (registers the envs)
-from env_speed import stock_vs_fast_intersection
+from env_speed import learner_updates_per_s, stock_vs_fast_intersection
 from rllib_prefvec.algorithm.successor_features_module import SuccessorFeaturesTorchModule
 from rllib_prefvec.harness.registry import ENVS
 
@@ -74,26 +74,6 @@ def acting_microseconds(observations: torch.Tensor, calls: int, blocks: int = 4)
     return {name: tuple(float(np.median([t[k] for t in runs])) for k in range(2)) for name, runs in times.items()}
 
 
-def learner_updates_per_s(architecture: str, seconds: float, fill_steps: int = 600) -> float:
-    """PrefVeC_D's learner call on Intersection with ``architecture``: minibatch updates/s on one core."""
-    from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
-
-    settings = TrialSettings(env=ENVS["intersection"], episodes=10**9, num_env_runners=0)
-    config = build_algorithm_config("prefvec_d", settings).evaluation(evaluation_interval=None)
-    algo = config.training(psi_architecture=architecture).build_algo()
-    try:
-        algo.local_replay_buffer.add(algo.env_runner.sample(num_timesteps=fill_steps, random_actions=True))
-        per_call = algo.config.updates_per_learner_call
-        algo._learn(per_call, fill_steps)  # warm-up
-        updates, started = 0, time.perf_counter()
-        while time.perf_counter() - started < seconds:
-            algo._learn(per_call, fill_steps)
-            updates += per_call
-        return updates / (time.perf_counter() - started)
-    finally:
-        algo.stop()
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--raw-seconds", type=float, default=40.0, help="seconds of raw stepping, both envs together")
@@ -121,7 +101,8 @@ def main() -> None:
         rates: dict[str, list[float]] = {name: [] for name in ARCHITECTURES}
         for _ in range(2):
             for name in ARCHITECTURES:
-                rates[name].append(learner_updates_per_s(name, args.learner_seconds))
+                rates[name].append(learner_updates_per_s("intersection", args.learner_seconds, fill_steps=600,
+                                                         psi_architecture=name))
     finally:
         ray.shutdown()
     mean = {name: float(np.mean(values)) for name, values in rates.items()}

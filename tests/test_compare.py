@@ -246,6 +246,12 @@ def test_a_checkpoint_cut_off_mid_write_resumes_from_the_one_kept_before_it(tmp_
             (trial / "checkpoint_000000" / "checkpoint_manifest.json").unlink()
             with pytest.raises(RuntimeError, match="no complete checkpoint"):
                 restore_newest_complete(resumed, newest)
+            # A trial whose checkpoints all predate manifests is restored from Tune's latest, unchecked.
+            intact = trial / "checkpoint_000002"
+            save_trial(resumed, str(intact))
+            for folder in trial.iterdir():
+                (folder / "checkpoint_manifest.json").unlink(missing_ok=True)
+            assert restore_newest_complete(resumed, intact) == intact
         finally:
             resumed.stop()
     finally:

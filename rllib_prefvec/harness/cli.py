@@ -246,10 +246,13 @@ def _compare(args: argparse.Namespace) -> int:
         return EXIT_BAD_INPUT
     for label, error in sorted(outcome.errors.items()):
         print(f"prefvec compare: trial {label} failed: {error}", file=sys.stderr)
-    print(f"prefvec compare: {len(outcome.trial_paths) - len(outcome.errors)} of {len(outcome.trial_paths)} "
-          f"trials done. Results: {outcome.experiment_path}")
+    done = len(outcome.trial_paths) - len(outcome.errors) - len(outcome.unfinished)
+    print(f"prefvec compare: {done} of {len(outcome.trial_paths)} trials done. Results: {outcome.experiment_path}")
+    if outcome.unfinished:
+        print(f"  interrupted before their budget: {', '.join(outcome.unfinished)}; continue them with the same "
+              "command and --resume")
     print(f"  table and plots: prefvec report {outcome.experiment_path}")
-    return EXIT_TRIAL_FAILED if outcome.errors else EXIT_OK
+    return EXIT_TRIAL_FAILED if outcome.errors or outcome.unfinished else EXIT_OK
 
 
 def _train_through_compare(args: argparse.Namespace) -> int:

@@ -155,7 +155,11 @@ def restore_newest_complete(algorithm, latest: str | Path) -> Path:
     """
     latest = Path(latest)
     siblings = sorted(latest.parent.glob("checkpoint_*"), reverse=True)
-    for candidate in [latest, *[path for path in siblings if path != latest]]:
+    candidates = [latest, *[path for path in siblings if path != latest]]
+    if not any(Path(candidate, MANIFEST_FILE).exists() for candidate in candidates):
+        restore_trial(algorithm, str(latest))  # written before manifests existed: nothing to check
+        return latest
+    for candidate in candidates:
         if checkpoint_is_complete(candidate):
             if candidate != latest:
                 warnings.warn(f"checkpoint {latest} is incomplete (the run stopped while writing it); "
@@ -208,11 +212,13 @@ def trainable() -> Any:
 
 @dataclass
 class ComparisonOutcome:
-    """Where a comparison left its results, and which trials failed."""
+    """Where a comparison left its results, which trials failed, and which stopped short of their
+    budget without failing (an interrupted run: ``--resume`` continues them)."""
 
     experiment_path: str
     trial_paths: dict[str, str]
     errors: dict[str, str]
+    unfinished: list[str]
 
 
 def _trial_name(trial) -> str:
@@ -329,13 +335,16 @@ def run_comparison(
                 ),
             )
         results = tuner.fit()
-        trial_paths, errors = {}, {}
+        trial_paths, errors, unfinished = {}, {}, []
         for result in results:
             label = f"{result.config['algo']}_seed{result.config['seed']}"
             trial_paths[label] = result.path
+            target = result.config.get("stop_at_episodes", result.config["episodes"])
             if result.error is not None:
                 errors[label] = str(result.error)
-        return ComparisonOutcome(str(experiment_path), trial_paths, errors)
+            elif (result.metrics or {}).get("episodes_total", 0) < target:
+                unfinished.append(label)
+        return ComparisonOutcome(str(experiment_path), trial_paths, errors, sorted(unfinished))
     finally:
         if started_ray:
             ray.shutdown()
