@@ -25,15 +25,15 @@ test: install
 test-fast: install
 	$(BIN)/python -m pytest -m "not integration"
 
-# PrefVeC_D, DQN and PPO on GridWorld, one seed, 1,500 episodes, then the table and plots. DQN and
-# PPO keep the paper's settings; PrefVeC_D gets the settings under which it learns in 1,500
-# episodes (README, "Two commands"): the averaged Huber loss with plain Adam and no clamp, 40
-# updates per episode, 2 tasks, learning from 256 stored transitions.
+# PrefVeC_D, DQN and PPO on GridWorld, one seed: the first 1,500 episodes of the paper's 20,000,
+# then the table and plots. DQN and PPO keep the paper's settings; PrefVeC_D gets the settings
+# under which it learns within 1,500 episodes (README, "Two commands"): the averaged Huber loss
+# with plain Adam and no gradient clamp, 40 updates per episode, learning from 256 transitions.
 DEMO_SETTINGS := --set td_loss=huber --set loss_reduction=mean --set grad_clip=null --set adam_amsgrad=false \
-	--set updates_per_episode=40 --set num_steps_sampled_before_learning_starts=256 --curriculum max_tasks=2
+	--set updates_per_episode=40 --set num_steps_sampled_before_learning_starts=256
 
 demo: install
-	$(BIN)/prefvec compare --env gridworld --algos prefvec_d,dqn,ppo --seeds 1 --episodes 1500 \
+	$(BIN)/prefvec compare --env gridworld --algos prefvec_d,dqn,ppo --seeds 1 --episodes 20000 --stop-at 1500 \
 		--eval-interval 250 --eval-episodes 50 $(DEMO_SETTINGS) --storage $(DEMO_STORAGE)/demo
 	$(BIN)/prefvec report $$(ls -d $(DEMO_STORAGE)/demo/compare_gridworld_* | tail -n 1)
 
