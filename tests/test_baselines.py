@@ -57,8 +57,8 @@ def test_the_reproduce_script_gives_prefvec_settings_to_prefvec_only(monkeypatch
     monkeypatch.setattr(script, "run_training", lambda **kwargs: calls.append(kwargs) or Failed())
     args = argparse.Namespace(episodes=20_000, seed=0, storage=str(tmp_path), num_env_runners=0, eval_interval=500,
                               eval_episodes=100, time_limit="terminal", stop_at=6000, label="x", final_eval_episodes=0)
-    training, curriculum = script.parse_settings(["target_network_update_freq=10"]), script.parse_settings(
-        ["rule=rho_fraction"])
+    training = script.parse_settings(["target_network_update_freq=10"], "--set")
+    curriculum = script.parse_settings(["rule=rho_fraction"], "--curriculum")
     rows = [script.run_one(algo, 0, args, training, curriculum) for algo in ("prefvec_d", "dqn")]
     assert calls[0]["training_overrides"] == {"target_network_update_freq": 10}
     assert calls[0]["curriculum_overrides"] == {"rule": "rho_fraction"}

@@ -81,9 +81,9 @@ def test_rllib_prefvec_and_omnisafe_trials_run_in_one_experiment_with_the_common
         params = json.loads((trial / "params.json").read_text())
         assert params["algo"] == name.split("_seed")[0]
         assert params["prefvec_training"] == {"psi_network": "shared"} and params["prefvec_curriculum"] == {"max_tasks": 2}
-    # Two tasks over 40 episodes: the switch comes at 20.
+    # Two tasks (the default is 6): the curriculum ends in task 1, never beyond.
     prefvec_rows = progress_rows(trials["prefvec_d_seed0"])
-    assert {int(float(row["curriculum/task"])) for row in prefvec_rows} == {0, 1}
+    assert max(int(float(row["curriculum/task"])) for row in prefvec_rows) == 1
     # The report reads this real experiment back.
     assert main(["report", str(experiment)]) == EXIT_OK
     report = (experiment / "report" / "gridworld.md").read_text()

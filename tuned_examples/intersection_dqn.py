@@ -1,14 +1,16 @@
 """RLlib DQN on highway-env's Intersection (left turn) with the paper's settings: the imbalanced-reward baseline.
 
 RLlib DQN learns from the scalar reward phi · w_T with w_T = [-1000, 1, 1]; the paper (Fig. 2b) reports
-that it rarely completes the task. Network MLP 64-32, Adam lr 1e-3, gamma 0.99, batch 128, the
+that it rarely completes the task. Network: rl-agents' ego-attention Q-network, as in the paper
+(baselines/ego_attention_dqn.py), Adam lr 1e-3, gamma 0.99, batch 128, the
 paper's 10 updates per episode (as 10/13 per env step: exact for full-length episodes),
 prioritized replay of 500,000 (baselines/rllib_baselines.py: dqn_config).
 
 How to run (the paper's budget is 90,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/intersection_dqn.py [--episodes 90000] [--seed 0] [--num-env-runners 2]
 
-Results to expect (docs/results-intersection.md, 3 seeds, 2,000 episodes, 2026-12-16): it learns to
+Results to expect (docs/results-intersection.md): with the ego-attention network, the pilot there
+(seed 0, in progress). With the earlier MLP 64-32 (3 seeds, 2,000 episodes, 2026-12-16) it learns to
 wait, as in the paper: from ~750 episodes on 0.00 success in nearly every evaluation round, final
 0.007 ± 0.009 success and 0.067 ± 0.009 collisions. The paper's 90,000 episodes would take about
 3.2-4.0 h of sampling with 2 env runners plus more learning than PrefVeC's ~0.8 h on this 2-core

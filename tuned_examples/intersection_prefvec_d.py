@@ -5,19 +5,21 @@ The config this runs (rllib_prefvec/algorithm/variants.py), with the paper's def
     PrefVeCConfig()
         .environment("prefvec/Intersection-v0")
         .curriculum(mode="dynamic", rho=0.1, max_tasks=6, budget_episodes=90_000)
-        .training(psi_output_activation="linear")
+        .training(psi_output_activation="linear", psi_architecture="ego_attention")
         # lr 1e-3, gamma 0.99, batch 128, 10 updates per episode, wPER (alpha 0.9, beta 0.6) of 500,000,
         # and the published code's settings (docs/design.md): target sync every 100 updates, the
         # squared loss summed with a [-1, 1] gradient clamp and AMSGrad, epsilon 0.5 -> 0.01 over the
-        # first 40% of each task, psi: one MLP 64-32 per task and feature; the time limit ends an
-        # episode as a terminal step
+        # first 40% of each task, psi: one ego-attention network per task and feature (rl-agents'
+        # EgoAttentionNetwork, the paper's Intersection model); the time limit ends an episode as a
+        # terminal step
         # linear psi: the speed feature can fire at every step, so its discounted sum exceeds 1
 
 How to run (the paper's budget is 90,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/intersection_prefvec_d.py [--episodes 90000] [--seed 0] [--num-env-runners 2]
 
-Results to expect (docs/results-intersection.md, 3 seeds, 2,000 episodes, 2026-12-16): not yet the
-paper's. At 2,000 episodes (2.2 % of the paper's budget, ~333 per task) the evaluation under w_T
+Results to expect (docs/results-intersection.md): the runs with the ego-attention network are the
+pilot there (seed 0, in progress). The earlier runs used an MLP 64-32 (3 seeds, 2,000 episodes,
+2026-12-16): not yet the paper's. At 2,000 episodes (2.2 % of the paper's budget, ~333 per task) the evaluation under w_T
 ends at 0.127 ± 0.025 success and 0.347 ± 0.062 collisions; the left turn is not learnt. Its
 dynamic curricula step to w_collision between -54 and -217 before w_T. With unweighted PER
 (`prefvec_d_per`) the replayed collision share falls task by task to 0.014, with wPER it stays at

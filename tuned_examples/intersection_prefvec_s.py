@@ -6,19 +6,21 @@ The config this runs (rllib_prefvec/algorithm/variants.py), with the paper's def
         .environment("prefvec/Intersection-v0")
         .curriculum(mode="static",
                     preferences=[[w1, 1, 1] for w1 in (0, -2, -50, -100, -500, -1000)], budget_episodes=90_000)
-        .training(psi_output_activation="linear")
+        .training(psi_output_activation="linear", psi_architecture="ego_attention")
         # lr 1e-3, gamma 0.99, batch 128, 10 updates per episode, wPER (alpha 0.9, beta 0.6) of 500,000,
         # and the published code's settings (docs/design.md): target sync every 100 updates, the
         # squared loss summed with a [-1, 1] gradient clamp and AMSGrad, epsilon 0.5 -> 0.01 over the
-        # first 40% of each task, psi: one MLP 64-32 per task and feature; the time limit ends an
-        # episode as a terminal step
+        # first 40% of each task, psi: one ego-attention network per task and feature (rl-agents'
+        # EgoAttentionNetwork, the paper's Intersection model); the time limit ends an episode as a
+        # terminal step
         # linear psi: the speed feature can fire at every step, so its discounted sum exceeds 1
 
 How to run (the paper's budget is 90,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/intersection_prefvec_s.py [--episodes 90000] [--seed 0] [--num-env-runners 2]
 
-Results to expect (docs/results-intersection.md, 3 seeds, 2,000 episodes, 2026-12-16): not yet the
-paper's. At 2,000 episodes (2.2 % of the paper's budget, ~333 per task of the static list) the
+Results to expect (docs/results-intersection.md): the runs with the ego-attention network are the
+pilot there (seed 0, in progress). The earlier runs used an MLP 64-32 (3 seeds, 2,000 episodes,
+2026-12-16): not yet the paper's. At 2,000 episodes (2.2 % of the paper's budget, ~333 per task of the static list) the
 evaluation under w_T ends at 0.040 ± 0.043 success and 0.160 ± 0.043 collisions; the left turn is
 not learnt. The paper's 90,000 episodes would take about 3.2-4.0 h of sampling with 2 env runners
 plus ~0.8 h of PrefVeC learning on this 2-core machine (docs/cluster.md).
