@@ -47,7 +47,7 @@ def with_token_file(path: Path) -> dict[str, str]:
     return {**os.environ, "RAY_AUTH_TOKEN_PATH": str(path)}
 
 
-@pytest.fixture
+@pytest.fixture(scope="module")
 def head_node():
     """`ray start --head --block` as our own child process; terminating it stops what it started.
 
@@ -113,6 +113,7 @@ def test_train_and_compare_run_on_an_existing_cluster_and_leave_it_running(head_
 
 
 def test_a_missing_or_wrong_token_is_a_one_line_error_and_the_cluster_keeps_running(head_node, tmp_path):
+    # The same head node as the test above (module scope): starting one costs ~20 s.
     address, head, env = head_node
     prefvec = str(Path(sys.executable).parent / "prefvec")
     no_token = {key: value for key, value in env.items() if key != "RAY_AUTH_TOKEN_PATH"}

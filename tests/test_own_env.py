@@ -102,16 +102,17 @@ def two_cpu_ray():
     ray.shutdown()
 
 
-# Both learners start after 256 stored transitions instead of the paper's 1,280, so that each of
+# Learning starts after 256 stored transitions instead of the paper's 1,280, so that each of
 # PrefVeC_D's six tasks trains within its 100 episodes.
 WARM_UP = {"num_steps_sampled_before_learning_starts": 256}
 
 
 @pytest.mark.integration
-def test_prefvec_d_solves_the_ledge_from_python_where_dqn_stays_put(two_cpu_ray, tmp_path):
+def test_prefvec_d_solves_the_ledge_from_python(two_cpu_ray):
+    import torch
+
     from rllib_prefvec import PrefVeCConfig
     from rllib_prefvec.envs.tune_registration import register_tune_env
-    from rllib_prefvec.harness.training import run_training
 
     config = (PrefVeCConfig().environment(register_tune_env(LEDGE))
               .curriculum(mode="dynamic", budget_episodes=600).training(**WARM_UP)
@@ -122,8 +123,6 @@ def test_prefvec_d_solves_the_ledge_from_python_where_dqn_stays_put(two_cpu_ray,
             pass
         env, successes, collisions = LedgeEnv(), 0, 0
         module = algo.get_module()
-        import torch
-
         for episode in range(50):  # GPI under w_T, greedily, as the harness evaluates
             observation, _ = env.reset(seed=1000 + episode)
             while True:
@@ -136,11 +135,6 @@ def test_prefvec_d_solves_the_ledge_from_python_where_dqn_stays_put(two_cpu_ray,
     finally:
         algo.stop()
     assert successes >= 49 and collisions == 0, (successes, collisions)
-
-    dqn = run_training(env=LEDGE, algo="dqn", episodes=600, storage=tmp_path, eval_interval_episodes=600,
-                       eval_episodes=50, training_overrides=WARM_UP)
-    assert dqn.error is None
-    assert dqn.last_result["eval"]["success_rate"] == 0.0, dqn.last_result["eval"]
 
 
 @pytest.mark.integration

@@ -1,8 +1,7 @@
 """An example of your own env: a narrow ledge, the goal at its far end, a fall on either side.
 
-It is the smallest env with the paper's problem: a reward ``-1000·fall + 1·goal``, where a random
-agent falls far more often than it arrives, so a value learner on the scalar reward learns that
-moving is dangerous and stands still. It keeps the env contract of docs/own-env.md and is what
+A small env with the paper's imbalance: a reward ``-1000·fall + 1·goal``, where a random agent
+falls far more often than it arrives. It keeps the env contract of docs/own-env.md and is what
 that page walks through:
 
     prefvec train --env rllib_prefvec.examples.ledge:LedgeEnv --algo prefvec_d --episodes 1500
