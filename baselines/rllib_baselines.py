@@ -14,7 +14,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from ray.rllib.algorithms.dqn import DQNConfig
+from ray.rllib.algorithms.dqn import DQN, DQNConfig
 from ray.rllib.algorithms.ppo import PPOConfig
 from ray.rllib.algorithms.sac import SACConfig
 from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
@@ -73,6 +73,30 @@ def target_update_env_steps(updates: int, updates_per_env_step: float) -> int:
     return max(1, round(updates / updates_per_env_step))
 
 
+class DQNWithReplayInCheckpoints(DQN):
+    """RLlib's DQN whose checkpoints also hold its replay buffer.
+
+    RLlib's new-stack ``Algorithm.get_state`` leaves the buffer out (``store_buffer_in_checkpoints``
+    only reaches the old stack), so a resumed DQN trial would start over from an empty buffer and
+    a comparison stopped and resumed would no longer be the run it was; PrefVeC's checkpoints hold
+    theirs too.
+    """
+
+    def get_state(self, *args, **kwargs):
+        state = super().get_state(*args, **kwargs)
+        if self.local_replay_buffer is not None:
+            state[REPLAY_BUFFER_STATE] = self.local_replay_buffer.get_state()
+        return state
+
+    def set_state(self, state) -> None:
+        super().set_state(state)
+        if REPLAY_BUFFER_STATE in state and self.local_replay_buffer is not None:
+            self.local_replay_buffer.set_state(state[REPLAY_BUFFER_STATE])
+
+
+REPLAY_BUFFER_STATE = "dqn_replay_buffer"
+
+
 def dqn_config(settings) -> DQNConfig:
     """RLlib DQN (double Q, no dueling head, prioritized replay) with the paper's settings.
 
@@ -81,7 +105,7 @@ def dqn_config(settings) -> DQNConfig:
     """
     updates_per_env_step = paper_updates_per_env_step(settings.env.max_episode_steps)
     config = (
-        DQNConfig()
+        DQNConfig(algo_class=DQNWithReplayInCheckpoints)
         .training(
             lr=PAPER_LR,
             gamma=PAPER_GAMMA,

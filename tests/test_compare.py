@@ -203,7 +203,7 @@ def test_a_checkpoint_cut_off_mid_write_resumes_from_the_one_kept_before_it(tmp_
     from ray.rllib.core import DEFAULT_MODULE_ID
 
     from rllib_prefvec.harness.compare import (CHECKPOINTS_KEPT, checkpoint_is_complete, restore_newest_complete,
-                                               save_trial)
+                                               restore_trial, save_trial)
     from rllib_prefvec.harness.registry import get_env
     from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
 
@@ -254,5 +254,20 @@ def test_a_checkpoint_cut_off_mid_write_resumes_from_the_one_kept_before_it(tmp_
             assert restore_newest_complete(resumed, intact) == intact
         finally:
             resumed.stop()
+        # The DQN baseline's checkpoints hold its replay buffer too (RLlib's new stack drops it).
+        dqn = build_algorithm_config("dqn", settings).build_algo()
+        try:
+            for _ in range(2):
+                dqn.train()
+            stored = dqn.local_replay_buffer.get_num_timesteps()
+            save_trial(dqn, str(tmp_path / "dqn"))
+        finally:
+            dqn.stop()
+        dqn = build_algorithm_config("dqn", settings).build_algo()
+        try:
+            restore_trial(dqn, str(tmp_path / "dqn"))
+            assert stored > 0 and dqn.local_replay_buffer.get_num_timesteps() == stored
+        finally:
+            dqn.stop()
     finally:
         ray.shutdown()
