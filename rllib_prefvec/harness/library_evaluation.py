@@ -68,7 +68,9 @@ def load_library(path: str | Path) -> Library:
         saved = pickle.load(handle)
     algorithm_class = saved["class"]
     if not (isinstance(algorithm_class, type) and issubclass(algorithm_class, PrefVeC)):
-        name = getattr(algorithm_class, "__name__", algorithm_class)
+        # RLlib's name for it (the DQN baseline is a subclass of RLlib's DQN).
+        name = next((cls.__name__ for cls in getattr(algorithm_class, "__mro__", ())
+                     if cls.__module__.startswith("ray.rllib.")), getattr(algorithm_class, "__name__", algorithm_class))
         raise ValueError(f"{checkpoint} is a {name} checkpoint, not a PrefVeC one: it has no successor features")
     (config,), _ = saved["ctor_args_and_kwargs"]
 
