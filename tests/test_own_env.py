@@ -63,6 +63,8 @@ def test_module_class_and_gymnasium_ids_resolve_and_read_their_contract():
     entry = get_env(LEDGE)
     assert (entry.num_actions, entry.max_episode_steps, entry.psi_output_activation) == (5, 12, "sigmoid")
     assert entry.static_curriculum[-1] == (-1000.0, 1.0)
+    # A built-in env named by its gymnasium id is the built-in entry (its network, curriculum, ...).
+    assert get_env("prefvec/Intersection-v0") is get_env("intersection")
 
 
 @pytest.mark.parametrize(

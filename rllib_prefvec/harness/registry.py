@@ -168,6 +168,9 @@ def get_env(name: str) -> EnvEntry:
     """
     if name in ENVS:
         return ENVS[name]
+    for entry in ENVS.values():  # a built-in env named by its gymnasium id keeps its entry
+        if name in (entry.gym_id, f"rllib_prefvec.envs:{entry.gym_id}"):
+            return entry
     if "/" in name or ":" in name:
         return user_env_entry(name)
     raise ValueError(f"unknown env {name!r}; choose one of: {', '.join(sorted(ENVS))}, "
