@@ -133,8 +133,8 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--eval-episodes", type=_positive_int, default=None,
                          help="episodes per evaluation (default: the env's)")
     compare.add_argument("--num-learners", type=_non_negative_int, default=0,
-                       help="RLlib learner processes per trial (default 0: learn in the trial's process); "
-                            "PrefVeC takes 0 or 1")
+                         help="RLlib learner processes per trial (default 0: learn in the trial's process); "
+                              "PrefVeC takes 0 or 1")
     compare.add_argument("--time-limit", choices=TIME_LIMIT_MODES, default="terminal",
                          help="the env's time limit, the same for every algorithm: terminal (default, the "
                               "paper's runs) or truncate (bootstrap there)")
