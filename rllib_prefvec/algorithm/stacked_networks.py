@@ -180,8 +180,8 @@ class StackedEgoAttention(StackedHeads):
         The keys and values of every row are never formed: a score is ``query · (row K)``, computed
         as ``(query Kᵀ) · row``, and the attended value ``Σ p_row (row V)`` as ``(Σ p_row row) V``.
         The same sums in another order (equal up to float rounding), without the two (N·E × E)
-        products per network that were two thirds of a forward pass. ``sparse_input`` is accepted
-        for the MLP's signature and ignored.
+        products per network (a module update 21.6 → 17.4 ms, docs/performance.md). ``sparse_input``
+        is accepted for the MLP's signature and ignored.
         """
         batch, rows = x.shape[0], self.num_entities
         entities = x.reshape(batch, rows, self.entity_features)
