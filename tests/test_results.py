@@ -27,3 +27,23 @@ def test_mean_std_ignores_nan_and_says_na_when_empty():
     assert mean_std([float("nan"), 2.0]) == "2.000 ± 0.000"
     assert mean_std([]) == "n/a"
     assert mean_std([2200.0, 1500.0], decimals=0) == "1850 ± 350"
+
+
+def test_results_are_read_by_name_from_result_json_where_a_resumed_progress_csv_is_misaligned(tmp_path):
+    import json
+
+    from rllib_prefvec.harness.results import load_progress
+
+    rows = [{"episodes_total": 10, "curriculum": {"task": 0, "w": {"collision": 0.0, "goal": 1.0}},
+             "eval": {"success_rate": 0.5, "collision_rate": 0.1, "at_episodes": 10}, "config": {"x": 1}},
+            {"episodes_total": 20, "curriculum": {"task": 1, "w": {"goal": 1.0, "collision": -5.0}},
+             "eval": {"success_rate": 0.7, "collision_rate": 0.0, "at_episodes": 20}, "config": {"x": 1}}]
+    (tmp_path / "result.json").write_text("\n".join(json.dumps(row) for row in rows) + "\n")
+    # What Tune appends after a restore: the second row in its own key order under the first header.
+    (tmp_path / "progress.csv").write_text("episodes_total,curriculum/w/collision,curriculum/w/goal\n"
+                                           "10,0.0,1.0\n20,1.0,-5.0\n")
+    progress = load_progress(tmp_path)
+    assert progress["curriculum/w/collision"].tolist() == [0.0, -5.0]
+    assert progress["eval/success_rate"].tolist() == [0.5, 0.7] and "config/x" not in progress
+    (tmp_path / "result.json").unlink()  # without it, the CSV as it is
+    assert load_progress(tmp_path)["curriculum/w/collision"].tolist() == [0.0, 1.0]

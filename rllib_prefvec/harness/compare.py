@@ -43,10 +43,12 @@ def trial_metrics(result: dict[str, Any]) -> dict[str, Any]:
     metrics: dict[str, Any] = {key: result.get(key, float("nan")) for key in COMMON_KEYS}
     evaluation = result.get("eval", {})
     metrics["eval"] = {key: evaluation.get(key, float("nan")) for key in EVAL_KEYS}
+    # Sorted by name: a restored metrics logger returns these keys sorted, and Tune's progress.csv
+    # appends a resumed trial's rows in its first new result's key order (results.load_progress).
     if result.get("curriculum"):
-        metrics["curriculum"] = {"task": result["curriculum"]["task"], "w": dict(result["curriculum"]["w"])}
+        metrics["curriculum"] = {"task": result["curriculum"]["task"], "w": dict(sorted(result["curriculum"]["w"].items()))}
     if result.get(REPLAY):
-        metrics[REPLAY] = dict(result[REPLAY])
+        metrics[REPLAY] = dict(sorted(result[REPLAY].items()))
     return metrics
 
 

@@ -1,4 +1,4 @@
-"""Reading finished (or partial) trials back from Tune's ``progress.csv`` files.
+"""Reading finished (or partial) trials back from Tune's ``result.json`` (or ``progress.csv``) files.
 
 Every trial reports the keys of docs/design.md, "Result keys". The evaluation columns repeat the latest round
 between rounds; ``eval/at_episodes`` says when each round was measured, so the evaluation curve
@@ -7,6 +7,7 @@ is the rows where it changes.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +18,20 @@ COLLISION_THRESHOLD = 0.02
 
 
 def load_progress(trial_dir: str | Path) -> pd.DataFrame:
-    """A trial's ``progress.csv`` as a DataFrame (one row per training iteration)."""
+    """A trial's results as a DataFrame, one row per training iteration, columns ``eval/success_rate`` etc.
+
+    Read from ``result.json`` (one JSON result per line, every value under its name) where it
+    exists. Tune appends a resumed trial's rows to ``progress.csv`` in the key order of its first
+    new result, under the header of the first run, so a result whose keys come back in another
+    order after a restore lands in the wrong columns there (seen: a curriculum's w, whose restored
+    metrics come back sorted by name).
+    """
+    result_file = Path(trial_dir) / "result.json"
+    if result_file.is_file() and result_file.stat().st_size > 0:
+        rows = [json.loads(line) for line in result_file.read_text().splitlines() if line.strip()]
+        for row in rows:
+            row.pop("config", None)
+        return pd.json_normalize(rows, sep="/")
     return pd.read_csv(Path(trial_dir) / "progress.csv")
 
 
