@@ -117,3 +117,21 @@ def test_prefvec_settings_parse_as_json_and_unknown_ones_are_refused_before_ray_
     assert run_cli([*base, "--curriculum", "bogus=1"]) == EXIT_BAD_INPUT
     assert "PrefVeCConfig.curriculum() does not take these settings" in capsys.readouterr().err
     assert "ray" not in sys.modules or not sys.modules["ray"].is_initialized()
+
+
+def test_compare_runs_the_seeds_from_first_seed_on(tmp_path, monkeypatch, capsys):
+    from rllib_prefvec.harness import compare
+
+    calls = []
+
+    def record(**kwargs):
+        calls.append(kwargs["seeds"])
+        return compare.ComparisonOutcome(str(tmp_path), {}, {}, [])
+
+    monkeypatch.setattr(compare, "run_comparison", record)
+    base = ["compare", "--env", "gridworld", "--algos", "dqn", "--episodes", "10", "--storage", str(tmp_path)]
+    assert main([*base, "--seeds", "2", "--first-seed", "1"]) == 0
+    assert main(base) == 0
+    assert calls == [[1, 2], [0, 1, 2]]
+    assert "seed(s) 1, 2," in capsys.readouterr().out
+    assert run_cli([*base, "--first-seed", "-1"]) == EXIT_BAD_INPUT

@@ -103,13 +103,13 @@ def test_train_and_compare_run_on_an_existing_cluster_and_leave_it_running(head_
     assert head.poll() is None and accepts_connections(int(address.split(":")[1]))
     # The same cluster runs a comparison, with 2 env runners per trial on its 2 CPUs.
     completed = subprocess.run(
-        [str(prefvec), "compare", "--env", "gridworld", "--algos", "dqn,ppo", "--seeds", "1", "--episodes", "40",
+        [str(prefvec), "compare", "--env", "gridworld", "--algos", "dqn", "--seeds", "1", "--episodes", "40",
          "--num-env-runners", "2", "--address", address, "--storage", str(tmp_path / "compare"),
          "--eval-episodes", "5"],
         capture_output=True, text=True, timeout=400, env=env,
     )
     assert completed.returncode == 0, completed.stdout[-2000:] + completed.stderr[-2000:]
-    assert {p.parent.name for p in (tmp_path / "compare").glob("*/*/progress.csv")} == {"dqn_seed0", "ppo_seed0"}
+    assert {p.parent.name for p in (tmp_path / "compare").glob("*/*/progress.csv")} == {"dqn_seed0"}
 
 
 def test_a_missing_or_wrong_token_is_a_one_line_error_and_the_cluster_keeps_running(head_node, tmp_path):

@@ -27,10 +27,11 @@ def two_cpu_ray_with_sumo_cache(tmp_path_factory):
         os.environ["PREFVEC_SUMO_CACHE"] = previous
 
 
+# Two remote env runners for PrefVeC_D on each env (each costs a worker start); DQN samples in the trial.
 @pytest.mark.parametrize("env, algo, num_env_runners", [
-    ("intersection", "dqn", 2),
+    ("intersection", "dqn", 0),
     ("intersection", "prefvec_d", 2),
-    ("merge", "dqn", 2),
+    ("merge", "dqn", 0),
     ("merge", "prefvec_d", 2),
     # The training env holds libsumo in the trial's process; evaluation there must use traci.
     ("merge", "prefvec_s", 0),

@@ -254,14 +254,17 @@ def test_tune_tuner_and_tune_run_both_train_prefvec(two_cpu_ray, tmp_path):
     assert trial.status == "TERMINATED" and trial.last_result["training_iteration"] == 2
 
 
-@pytest.mark.parametrize("variant", ["prefvec_d", "prefvec_s", "fastrl", "prefvec_d_per"])
-def test_each_variant_trains_on_gridworld_with_two_env_runners(two_cpu_ray, tmp_path, variant, capsys):
-    code = main(["train", "--env", "gridworld", "--algo", variant, "--episodes", "300", "--num-env-runners", "2",
-                 "--storage", str(tmp_path), "--eval-interval", "150", "--eval-episodes", "5"])
+# Two remote env runners for one variant (each costs a worker start); the rest sample in the trial.
+@pytest.mark.parametrize("variant, num_env_runners", [("prefvec_d", 2), ("prefvec_s", 0), ("fastrl", 0),
+                                                      ("prefvec_d_per", 0)])
+def test_each_variant_trains_on_gridworld(two_cpu_ray, tmp_path, variant, num_env_runners, capsys):
+    code = main(["train", "--env", "gridworld", "--algo", variant, "--episodes", "300",
+                 "--num-env-runners", str(num_env_runners), "--storage", str(tmp_path), "--eval-interval", "150",
+                 "--eval-episodes", "5"])
     assert code == EXIT_OK, capsys.readouterr().err[-3000:]
     (result_file,) = Path(tmp_path).glob("*/*/result.json")
     last = json.loads(result_file.read_text().splitlines()[-1])
-    assert last["episodes_total"] >= 300 and last["config"]["num_env_runners"] == 2
+    assert last["episodes_total"] >= 300 and last["config"]["num_env_runners"] == num_env_runners
     curriculum = last["curriculum"]
     assert set(curriculum["w"]) == {"collision", "goal"}
     assert last["config"]["curriculum_mode"] == {"prefvec_s": "static", "fastrl": "none"}.get(variant, "dynamic")

@@ -102,3 +102,24 @@ def test_the_command_writes_tables_and_plots(experiment, tmp_path, capsys):
 def test_a_folder_without_trials_is_a_clear_error(tmp_path, capsys):
     assert main(["report", str(tmp_path)]) == EXIT_BAD_INPUT
     assert "holds no comparison trials" in capsys.readouterr().err
+
+
+def test_several_experiments_are_reported_as_one_and_a_trial_in_two_is_refused(tmp_path, capsys):
+    # seed 0 in one experiment, seed 1 in another (`compare --seeds 1 --first-seed 1`): the table of
+    # the two is the hand-computed table of test_the_table_holds_the_hand_computed_numbers.
+    first, second = tmp_path / "compare_gridworld_a", tmp_path / "compare_gridworld_b"
+    write_trial(first, "prefvec_d", 0, [100, 200, 300], [0.5, 0.95, 0.9], [0.1, 0.01, 0.0], tasks=[0, 1, 2])
+    write_trial(second, "prefvec_d", 1, [100, 200, 300], [0.0, 0.5, 1.0], [0.0, 0.1, 0.0], tasks=[0, 1, 2])
+    out = tmp_path / "report"
+    assert main(["report", str(first), str(second), "--out", str(out)]) == EXIT_OK
+    table = pd.read_csv(out / "gridworld.csv").set_index("algorithm")
+    assert table.loc["prefvec_d", "seeds"] == 2
+    assert table.loc["prefvec_d", "final eval success"] == "0.950 ± 0.050"
+    assert table.loc["prefvec_d", "episodes to success ≥ 90% & collisions ≤ 2%"] == "250 ± 50"
+    capsys.readouterr()
+    assert main(["report", str(first), str(second)]) == EXIT_BAD_INPUT  # where should one report go?
+    assert "--out" in capsys.readouterr().err
+    write_trial(second, "prefvec_d", 0, [100], [0.0], [0.0])
+    assert main(["report", str(first), str(second), "--out", str(out)]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "prefvec_d seed 0 on gridworld is in both" in err and err.count("\n") == 1

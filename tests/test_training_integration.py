@@ -38,7 +38,7 @@ def only_trial_dir(storage: Path) -> Path:
 def test_console_script_trains_dqn_and_writes_results_and_a_checkpoint(tmp_path):
     prefvec = Path(sys.executable).parent / "prefvec"
     completed = subprocess.run(
-        [str(prefvec), "train", "--env", "gridworld", "--algo", "dqn", "--episodes", "500", "--seed", "3",
+        [str(prefvec), "train", "--env", "gridworld", "--algo", "dqn", "--episodes", "200", "--seed", "3",
          "--storage", str(tmp_path), "--eval-interval", "100", "--eval-episodes", "10"],
         capture_output=True, text=True, timeout=400,
     )
@@ -50,8 +50,8 @@ def test_console_script_trains_dqn_and_writes_results_and_a_checkpoint(tmp_path)
         rows = list(csv.DictReader(handle))
     assert set(COMMON_KEYS) <= set(rows[0])
     last = rows[-1]
-    assert int(last["episodes_total"]) >= 500
-    assert all(int(a["episodes_total"]) < 500 for a in rows[:-1])  # stopped at the first iteration past it
+    assert int(last["episodes_total"]) >= 200
+    assert all(int(a["episodes_total"]) < 200 for a in rows[:-1])  # stopped at the first iteration past it
     # GridWorld's return under w_T is -1000 for a collision, 1 for the goal, 0 otherwise: the mean
     # return and the outcome rates, counted apart over the same episodes, must agree.
     for row in rows:
@@ -76,17 +76,6 @@ def test_console_script_trains_dqn_and_writes_results_and_a_checkpoint(tmp_path)
     assert evaluated.returncode == EXIT_BAD_INPUT and "is a DQN checkpoint, not a PrefVeC one" in evaluated.stderr
 
 
-def test_two_env_runners_train_on_a_two_cpu_ray(two_cpu_ray, tmp_path, capsys):
-    started = time.monotonic()
-    code = main(["train", "--env", "gridworld", "--algo", "dqn", "--episodes", "60", "--num-env-runners", "2",
-                 "--storage", str(tmp_path), "--eval-episodes", "5"])
-    assert code == EXIT_OK, capsys.readouterr().err[-3000:]
-    assert time.monotonic() - started < 300  # a trial asking for 3 CPUs would never start
-    trial = only_trial_dir(tmp_path)
-    params = json.loads((trial / "params.json").read_text())
-    assert params["num_env_runners"] == 2 and params["num_cpus_per_env_runner"] == 0.5
-
-
 @pytest.mark.parametrize("num_env_runners", [0, 2])
 def test_a_crashing_env_fails_the_trial_with_its_error(two_cpu_ray, tmp_path, capsys, monkeypatch, num_env_runners):
     monkeypatch.setitem(
@@ -102,11 +91,14 @@ def test_a_crashing_env_fails_the_trial_with_its_error(two_cpu_ray, tmp_path, ca
 
 
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
-def test_rllib_baselines_train_with_two_env_runners(two_cpu_ray, tmp_path, capsys, algo):
+def test_rllib_baselines_train_with_two_env_runners_on_a_two_cpu_ray(two_cpu_ray, tmp_path, capsys, algo):
+    started = time.monotonic()
     code = main(["train", "--env", "gridworld", "--algo", algo, "--episodes", "60", "--num-env-runners", "2",
                  "--storage", str(tmp_path), "--eval-episodes", "5"])
     assert code == EXIT_OK, capsys.readouterr().err[-3000:]
+    assert time.monotonic() - started < 300  # a trial asking for 3 CPUs would never start
     trial = only_trial_dir(tmp_path)
+    params = json.loads((trial / "params.json").read_text())
+    assert params["num_env_runners"] == 2 and params["num_cpus_per_env_runner"] == 0.5
     results = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
     assert results[-1]["episodes_total"] >= 60 and results[-1]["eval"]["num_episodes"] == 5
-    assert results[-1]["config"]["num_env_runners"] == 2

@@ -121,7 +121,11 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--env", required=True, help=f"env: {', '.join(sorted(ENVS))}")
     compare.add_argument("--algos", required=True,
                          help=f"comma-separated algorithms: {', '.join(sorted(ALGORITHMS))}")
-    compare.add_argument("--seeds", type=_positive_int, default=3, help="number of seeds, 0..N-1 (default 3)")
+    compare.add_argument("--seeds", type=_positive_int, default=3,
+                         help="number of seeds, --first-seed onwards (default 3: seeds 0, 1, 2)")
+    compare.add_argument("--first-seed", type=_non_negative_int, default=0,
+                         help="the first seed (default 0); e.g. --seeds 2 --first-seed 1 runs seeds 1 and 2 "
+                              "beside an experiment that already holds seed 0")
     compare.add_argument("--episodes", required=True, type=_positive_int, help="episode budget of each trial")
     compare.add_argument("--num-env-runners", type=_non_negative_int, default=0,
                          help="remote env runners per trial (default 0)")
@@ -152,8 +156,10 @@ def build_parser() -> argparse.ArgumentParser:
                               "trials are not redone")
 
     report = commands.add_parser("report", help="tables (markdown, CSV) and plots of a comparison experiment")
-    report.add_argument("experiment", help="the experiment folder `prefvec compare` printed")
-    report.add_argument("--out", default=None, help="output folder (default: <experiment>/report)")
+    report.add_argument("experiment", nargs="+",
+                        help="the experiment folder `prefvec compare` printed; several are reported as one")
+    report.add_argument("--out", default=None,
+                        help="output folder (default: <experiment>/report; needed for several experiments)")
 
     evaluate = commands.add_parser("evaluate", help="run a trained PrefVeC library under any preference w (GPE + GPI)")
     evaluate.add_argument("checkpoint", help="a PrefVeC checkpoint folder, or the trial folder holding it")
@@ -230,12 +236,14 @@ def _compare(args: argparse.Namespace) -> int:
 
     from rllib_prefvec.harness.compare import run_comparison
 
-    print(f"prefvec compare: {', '.join(algos)} on {args.env}, {args.seeds} seed(s), {args.episodes} episodes "
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    print(f"prefvec compare: {', '.join(algos)} on {args.env}, seed(s) {', '.join(map(str, seeds))}, "
+          f"{args.episodes} episodes "
           f"each, {args.num_env_runners} env runner(s) per trial" + (" (resuming)" if args.resume else ""),
           flush=True)
     try:
         outcome = run_comparison(
-            env=args.env, algos=algos, seeds=list(range(args.seeds)), episodes=args.episodes,
+            env=args.env, algos=algos, seeds=seeds, episodes=args.episodes,
             storage=args.storage, num_env_runners=args.num_env_runners, address=args.address,
             eval_interval_episodes=args.eval_interval, eval_episodes=args.eval_episodes, resume=args.resume,
             time_limit=args.time_limit, stop_at_episodes=args.stop_at, num_learners=args.num_learners,

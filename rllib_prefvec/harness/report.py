@@ -245,11 +245,35 @@ def plot_replay_share(table: pd.DataFrame, env: str, path: Path, feature: str = 
     return True
 
 
-def write_report(experiment_dir: str | Path, out_dir: str | Path | None = None) -> list[Path]:
+def load_experiments(experiment_dirs: list[str | Path]) -> list[Trial]:
+    """The trials of several experiments as one set, e.g. seed 0 from one and seeds 1-2 from another.
+
+    A trial (env, algorithm, seed) found in two of them is refused: averaging it twice would weigh it double.
+    """
+    trials, origin = [], {}
+    for experiment_dir in experiment_dirs:
+        for trial in load_trials(experiment_dir):
+            key = (trial.env, trial.algo, trial.seed)
+            if key in origin:
+                raise ValueError(f"{trial.algo} seed {trial.seed} on {trial.env} is in both {origin[key]} and "
+                                 f"{experiment_dir}: report each trial once")
+            origin[key] = experiment_dir
+            trials.append(trial)
+    return trials
+
+
+def write_report(experiment_dirs: str | Path | list[str | Path], out_dir: str | Path | None = None) -> list[Path]:
     """Write ``<env>.md``, ``<env>.csv``, ``<env>_comparison.png``, ``<env>_curricula.png`` and, where
-    PrefVeC logged its replay composition, ``<env>_replay.png``; return them."""
-    trials = load_trials(experiment_dir)
-    out = Path(out_dir) if out_dir is not None else Path(experiment_dir) / "report"
+    PrefVeC logged its replay composition, ``<env>_replay.png``; return them.
+
+    ``experiment_dirs`` is one experiment folder or several reported as one (then ``out_dir`` is needed).
+    """
+    if isinstance(experiment_dirs, (str, Path)):
+        experiment_dirs = [experiment_dirs]
+    if out_dir is None and len(experiment_dirs) > 1:
+        raise ValueError("several experiments are reported as one: say where with --out")
+    trials = load_experiments(experiment_dirs)
+    out = Path(out_dir) if out_dir is not None else Path(experiment_dirs[0]) / "report"
     out.mkdir(parents=True, exist_ok=True)
     table = summary_table(trials)
     written = []
