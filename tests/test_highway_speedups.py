@@ -8,7 +8,7 @@ import pytest
 from highway_env.envs.common.observation import KinematicObservation
 from highway_env.road.lane import CircularLane, SineLane, StraightLane
 from highway_env.road.regulation import RegulatedRoad
-from highway_env.road.road import RoadNetwork
+from highway_env.road.road import Road, RoadNetwork
 
 from rllib_prefvec.envs.highway_speedups import (
     FastIntersectionEnv,
@@ -136,6 +136,34 @@ def test_a_pairs_conflict_matches_stock_with_trajectories_predicted_once(scene):
         for vehicle in vehicles:
             del vehicle.predict_trajectory_constant_speed
     assert fast == stock
+
+
+def test_neighbours_match_stock_for_vehicles_anywhere_and_at_the_corners_of_each_lane(scene):
+    road = scene.road
+    lanes = [(_from, _to, _id) for _from, to_dict in road.network.graph.items()
+             for _to, lanes in to_dict.items() for _id in range(len(lanes))]
+    saved = [vehicle.position.copy() for vehicle in road.vehicles]
+    rng = np.random.default_rng(1)
+    try:
+        for trial in range(60):
+            for vehicle in road.vehicles:
+                vehicle.position = rng.uniform(-60, 60, size=2)
+            if trial % 2:  # the extreme corners on_lane(margin=1) still accepts, for one lane each time
+                lane = road.network.get_lane(lanes[trial % len(lanes)])
+                inside = 1e-9  # the corner itself is lost to rounding either way
+                along, across = lane.VEHICLE_LENGTH - inside, lane.width / 2 + 1 - inside
+                corners = [(-along, across), (lane.length + along, -across)]
+                for vehicle, (s, lateral) in zip(road.vehicles[1:], corners):
+                    vehicle.position = np.asarray(lane.position(s, lateral), dtype=np.float64)
+                    assert lane.on_lane(vehicle.position, margin=1)
+            for vehicle in road.vehicles:
+                for lane_index in lanes:
+                    assert road.neighbour_vehicles(vehicle, lane_index) == Road.neighbour_vehicles(road, vehicle, lane_index)
+        found = [road.neighbour_vehicles(vehicle, lane_index) for vehicle in road.vehicles for lane_index in lanes]
+        assert any(front is not None or rear is not None for front, rear in found)  # not an empty comparison
+    finally:
+        for vehicle, position in zip(road.vehicles, saved):
+            vehicle.position = position
 
 
 def test_kinematic_observation_matches_pandas_for_each_setting(scene):

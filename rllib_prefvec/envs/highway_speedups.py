@@ -167,10 +167,89 @@ class _PreScreenedCollisionsRoad(Road):
                 vehicle.handle_collisions(other, dt)
 
 
-class FastRegulatedRoad(RegulatedRoad, _PreScreenedCollisionsRoad):
+class _LaneScreen:
+    """Whether ``lane.on_lane(position, margin=margin)`` may accept a position, in float arithmetic.
+
+    ``on_lane`` accepts longitudinal s in [-VEHICLE_LENGTH, length + VEHICLE_LENGTH) and lateral
+    |l| <= width / 2 + margin. On a straight lane the screen computes (s, l) as
+    ``local_coordinates`` does, up to rounding; on a circular lane it keeps the ring of those radii
+    and, inside it, the disc around the lane point at s = length / 2 whose radius is the arc to
+    either end (length / 2 + VEHICLE_LENGTH) plus |l|. Both bounds keep a margin far above rounding.
+    Python floats, not numpy: for the ~10 vehicles of a scene, numpy's per-call cost dominates.
+    """
+
+    def __init__(self, lane: Any, margin: float) -> None:
+        self.lane = lane  # held, so the id it is cached under stays this lane's
+        self.straight = type(lane) is StraightLane
+        along, across = lane.length / 2 + lane.VEHICLE_LENGTH, lane.width / 2 + margin
+        self.across = _with_margin(across)
+        if self.straight:
+            self.x0, self.y0 = np.asarray(lane.start, dtype=np.float64).tolist()
+            (self.dx, self.dy), (self.lx, self.ly) = np.asarray(lane.direction).tolist(), np.asarray(
+                lane.direction_lateral).tolist()
+            self.middle, self.along = lane.length / 2, _with_margin(along)
+        else:
+            self.x0, self.y0 = np.asarray(lane.center, dtype=np.float64).tolist()
+            self.radius = float(lane.radius)
+            self.mx, self.my = np.asarray(lane.position(lane.length / 2, 0), dtype=np.float64).tolist()
+            self.reach = _with_margin(along + across)
+
+    def may_accept(self, x: float, y: float) -> bool:
+        """False only where ``on_lane`` certainly rejects; a NaN position may be accepted."""
+        dx, dy = x - self.x0, y - self.y0
+        if self.straight:
+            outside = (abs(dx * self.dx + dy * self.dy - self.middle) > self.along
+                       or abs(dx * self.lx + dy * self.ly) > self.across)
+        else:
+            outside = (abs(math.hypot(dx, dy) - self.radius) > self.across
+                       or math.hypot(x - self.mx, y - self.my) > self.reach)
+        return not outside
+
+
+def _with_margin(bound: float) -> float:
+    return bound + TIE_TOLERANCE * (1.0 + abs(bound))
+
+
+class _PreScreenedNeighboursRoad(Road):
+    """``Road.neighbour_vehicles`` that only looks at the vehicles and objects that may be on the lane.
+
+    highway-env computes every other vehicle's lane coordinates (one Python call each) to keep those
+    ``on_lane`` accepts. A float-arithmetic screen (``_LaneScreen``) drops those it
+    certainly rejects; highway-env's own method then runs on the rest, in their order, so it picks
+    the same front and rear vehicles. With ``neighbour_vehicles_connected_lanes`` it also searches
+    the connected lanes, and runs unscreened, as it does on lanes other than straight and circular.
+    """
+
+    _screens: dict[int, _LaneScreen] | None = None
+
+    def neighbour_vehicles(self, vehicle: Any, lane_index: LaneIndex = None) -> tuple[Any, Any]:
+        lane_index = lane_index or vehicle.lane_index
+        others = self.vehicles + self.objects
+        if not lane_index or self.neighbour_vehicles_connected_lanes or not others:
+            return super().neighbour_vehicles(vehicle, lane_index)
+        lane = self.network.get_lane(lane_index)
+        if type(lane) not in (StraightLane, CircularLane) or lane.length < 0:
+            return super().neighbour_vehicles(vehicle, lane_index)
+        if self._screens is None:
+            self._screens = {}
+        screen = self._screens.get(id(lane))
+        if screen is None or screen.lane is not lane:
+            screen = self._screens[id(lane)] = _LaneScreen(lane, margin=1)
+        vehicles, objects = self.vehicles, self.objects
+        # highway-env's loop runs over self.vehicles + self.objects: hand it those that may be on the lane.
+        self.vehicles = [other for other in others if screen.may_accept(*other.position.tolist())]
+        self.objects = []
+        try:
+            return super().neighbour_vehicles(vehicle, lane_index)
+        finally:
+            self.vehicles, self.objects = vehicles, objects
+
+
+class FastRegulatedRoad(RegulatedRoad, _PreScreenedCollisionsRoad, _PreScreenedNeighboursRoad):
     """``RegulatedRoad`` that predicts each vehicle's trajectory once per ``enforce_road_rules``.
 
-    Its ``step`` is ``RegulatedRoad.step``, whose ``super().step`` is the pre-screened ``Road.step``.
+    Its ``step`` is ``RegulatedRoad.step``, whose ``super().step`` is the pre-screened ``Road.step``;
+    its ``neighbour_vehicles`` is the pre-screened one.
     """
 
     _trajectories: dict[tuple[int, int, float], tuple[np.ndarray, tuple[Any, ...], tuple[Any, ...]]] | None = None
