@@ -1,6 +1,6 @@
 """Exact speed-ups of highway-env 1.12's intersection simulation: the same trajectories, faster.
 
-A profile of random Intersection steps (docs/performance.md, "Intersection on exact highway-env speed-ups") spends ~36 %
+A profile of random Intersection steps (docs/performance.md, "Intersection") spends ~36 %
 in ``RoadNetwork.get_closest_lane_index`` (every vehicle, every sub-step, every lane, one Python
 call each), ~11 % predicting the same trajectories again for every vehicle pair in
 ``RegulatedRoad.enforce_road_rules``, ~6 % in collision pre-checks through ``np.linalg.norm`` and
