@@ -1,12 +1,18 @@
-"""RLlib's own algorithms as baselines, with the paper's settings (§VII-A).
+"""RLlib's own algorithms as baselines, in two presets (``TrialSettings.baselines``).
 
 They learn from the env's scalar reward ``phi · w_T`` — the imbalanced reward the paper shows
 they fail on. The harness adds the env, resources, metrics, evaluation and seed; the env's time
 limit ends episodes the same way for them as for PrefVeC (terminal by default).
 
-DQN gets what PrefVeC gets wherever the two have the same knob: the network size, the replay
-buffer (capacity and PER α/β), the batch, 10 updates per episode and a hard target sync every 100
-gradient updates (RLlib's DQN counts that interval in sampled env steps, so it is converted).
+- ``"matched"`` (default): every baseline gets what PrefVeC gets wherever the two have the same
+  knob: the paper's 64-32 network and learning rate, the replay buffer (capacity and PER α/β),
+  the batch, 10 updates per episode and, for DQN, a hard target sync every 100 gradient updates
+  (RLlib's DQN counts that interval in sampled env steps, so it is converted).
+- ``"paper"``: PPO and SAC as the paper's authors ran them (their ``example/rllib_examples.py``,
+  ``train_function``: a stock ``PPOConfig()`` / ``SACConfig()`` of ray 2.4.0, nothing overridden).
+  RLlib 2.4's defaults are written out below, so a newer RLlib's defaults cannot move them. The
+  authors' DQN is their own (``QN/q_agent.py``) with PrefVeC's settings, so DQN is the same in
+  both presets.
 """
 
 from __future__ import annotations
@@ -19,6 +25,8 @@ from ray.rllib.algorithms.ppo import PPOConfig
 from ray.rllib.algorithms.sac import SACConfig
 from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+
+from rllib_prefvec.harness.registry import check_baseline_preset
 
 # The paper's network for every algorithm: MLP 64-32, then a linear layer to the outputs.
 PAPER_MODEL = DefaultModelConfig(fcnet_hiddens=[64, 32], fcnet_activation="relu", head_fcnet_hiddens=[])
@@ -42,6 +50,28 @@ PPO_TRAIN_BATCH_SIZE = 10 * PAPER_BATCH_SIZE
 PPO_NUM_EPOCHS = 10
 # SAC-Discrete's target entropy as a fraction of the uniform policy's log|A| (CleanRL's choice).
 SAC_TARGET_ENTROPY_SCALE = 0.89
+
+# RLlib 2.4's PPOConfig() defaults (the "paper" preset): the model's [256, 256] tanh network
+# with a separate value network (MODEL_DEFAULTS' vf_share_layers=False), and the training settings.
+RLLIB_24_PPO_MODEL = DefaultModelConfig(fcnet_hiddens=[256, 256], fcnet_activation="tanh", vf_share_layers=False)
+RLLIB_24_PPO_TRAINING = dict(
+    lr=5e-5, gamma=0.99, lambda_=1.0, clip_param=0.3, vf_clip_param=10.0, vf_loss_coeff=1.0, entropy_coeff=0.0,
+    use_kl_loss=True, kl_coeff=0.2, kl_target=0.01, train_batch_size_per_learner=4000, minibatch_size=128,
+    num_epochs=30, grad_clip=None,
+)
+# RLlib 2.4's SACConfig() defaults: [256, 256] relu Q and policy networks, one update of 256 per
+# env step (rollout fragments of 1 step, one update each) after 1,500 steps, and a prioritized
+# buffer of 1e6 (α 0.6, β 0.4). RLlib 2.4 read target_entropy "auto" as 0.98·log|A| for discrete
+# actions (SACTorchModel); RLlib 2.61's "auto" is -1 there, so it is set.
+RLLIB_24_SAC_MODEL = DefaultModelConfig(fcnet_hiddens=[256, 256], fcnet_activation="relu", head_fcnet_hiddens=[])
+RLLIB_24_SAC_TRAINING = dict(
+    actor_lr=3e-4, critic_lr=3e-4, alpha_lr=3e-4, gamma=0.99, tau=5e-3, initial_alpha=1.0, twin_q=True, n_step=1,
+    train_batch_size_per_learner=256, num_steps_sampled_before_learning_starts=1500, grad_clip=None,
+    replay_buffer_config={"type": "PrioritizedEpisodeReplayBuffer", "capacity": 1_000_000, "alpha": 0.6, "beta": 0.4},
+)
+RLLIB_24_SAC_TARGET_ENTROPY_SCALE = 0.98
+RLLIB_24_SAC_UPDATES_PER_ENV_STEP = 1.0
+
 
 
 def paper_replay_buffer() -> dict:
@@ -132,11 +162,14 @@ def dqn_config(settings) -> DQNConfig:
 
 
 def ppo_config(settings) -> PPOConfig:
-    """RLlib PPO with the paper's network, learning rate and minibatch size.
+    """RLlib PPO in ``settings.baselines``' preset.
 
-    Each iteration collects ``PPO_TRAIN_BATCH_SIZE`` env steps and makes ``PPO_NUM_EPOCHS`` passes
-    over them in minibatches of 128.
+    ``"matched"``: the paper's network, learning rate and minibatch size; each iteration collects
+    ``PPO_TRAIN_BATCH_SIZE`` env steps and makes ``PPO_NUM_EPOCHS`` passes over them in minibatches
+    of 128. ``"paper"``: RLlib 2.4's defaults (``RLLIB_24_PPO_*``).
     """
+    if check_baseline_preset(settings.baselines) == "paper":
+        return PPOConfig().training(**RLLIB_24_PPO_TRAINING).rl_module(model_config=RLLIB_24_PPO_MODEL)
     return (
         PPOConfig()
         .training(
@@ -150,17 +183,36 @@ def ppo_config(settings) -> PPOConfig:
     )
 
 
-def sac_target_entropy(num_actions: int) -> float:
-    """Target entropy for SAC with ``num_actions`` discrete actions: a fraction of log|A|.
+def sac_target_entropy(num_actions: int, scale: float = SAC_TARGET_ENTROPY_SCALE) -> float:
+    """Target entropy for SAC with ``num_actions`` discrete actions: ``scale`` · log|A|.
 
-    RLlib's ``"auto"`` gives ``-1`` for any Discrete space, a bound a discrete policy's entropy
+    RLlib 2.61's ``"auto"`` gives ``-1`` for any Discrete space, a bound a discrete policy's entropy
     (always >= 0) never reaches, so alpha would only shrink.
     """
-    return SAC_TARGET_ENTROPY_SCALE * math.log(num_actions)
+    return scale * math.log(num_actions)
 
 
 def sac_config(settings) -> SACConfig:
-    """RLlib SAC for discrete actions with the paper's network and settings, explicit target entropy."""
+    """RLlib SAC for discrete actions, explicit target entropy, in ``settings.baselines``' preset.
+
+    ``"matched"``: the paper's network, learning rate, batch, replay buffer and 10 updates per
+    episode. ``"paper"``: RLlib 2.4's defaults (``RLLIB_24_SAC_*``).
+    """
+    if check_baseline_preset(settings.baselines) == "paper":
+        return (
+            SACConfig()
+            .training(
+                **RLLIB_24_SAC_TRAINING,
+                target_entropy=sac_target_entropy(settings.env.num_actions, RLLIB_24_SAC_TARGET_ENTROPY_SCALE),
+                training_intensity=training_intensity_for(RLLIB_24_SAC_UPDATES_PER_ENV_STEP, settings.num_env_runners,
+                                                          batch_size=RLLIB_24_SAC_TRAINING["train_batch_size_per_learner"]),
+            )
+            # 8-step fragments with the same update-to-step ratio as 2.4's 1-step fragments: the
+            # ratio is what learning depends on, and 1-step fragments cost a training step per env step.
+            .env_runners(rollout_fragment_length=ROLLOUT_FRAGMENT_LENGTH)
+            .reporting(min_sample_timesteps_per_iteration=MIN_STEPS_PER_ITERATION)
+            .rl_module(model_config=RLLIB_24_SAC_MODEL)
+        )
     return (
         SACConfig()
         .training(

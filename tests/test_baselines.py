@@ -101,6 +101,56 @@ def test_ppo_and_sac_use_the_paper_network():
         assert config.gamma == 0.99
 
 
+def _differences(config, stock, fields):
+    return {name for name in fields if getattr(config, name) != getattr(stock, name)}
+
+
+def test_the_paper_preset_is_rllibs_ppo_and_sac_defaults_but_for_the_settings_ray_changed_since_2_4():
+    from ray.rllib.algorithms.ppo import PPOConfig
+    from ray.rllib.algorithms.sac import SACConfig
+
+    settings = TrialSettings(env=ENVS["gridworld"], episodes=10, baselines="paper")
+    ppo, sac = ppo_config(settings), sac_config(settings)
+    # Ray 2.61's own defaults, the independent truth where they kept ray 2.4's values.
+    ppo_fields = ["lr", "gamma", "lambda_", "clip_param", "vf_clip_param", "vf_loss_coeff", "entropy_coeff",
+                  "use_kl_loss", "kl_coeff", "kl_target", "train_batch_size_per_learner", "minibatch_size",
+                  "num_epochs", "grad_clip"]
+    assert _differences(ppo, PPOConfig(), ppo_fields) == set()
+    assert (ppo.lr, ppo.lambda_, ppo.clip_param, ppo.num_epochs, ppo.minibatch_size) == (5e-5, 1.0, 0.3, 30, 128)
+    # ray 2.4's model: [256, 256] tanh with its own value network (2.61 shares the layers by default).
+    assert ppo.model_config["fcnet_hiddens"] == [256, 256] and ppo.model_config["fcnet_activation"] == "tanh"
+    assert ppo.model_config["vf_share_layers"] is False
+    sac_fields = ["critic_lr", "alpha_lr", "gamma", "tau", "initial_alpha", "twin_q", "n_step",
+                  "train_batch_size_per_learner", "num_steps_sampled_before_learning_starts", "grad_clip",
+                  "replay_buffer_config"]
+    assert _differences(sac, SACConfig(), sac_fields) == set()
+    # What ray changed since 2.4: the actor's learning rate (3e-4 then, 3e-5 now) and "auto" entropy.
+    assert sac.actor_lr == 3e-4 != SACConfig().actor_lr
+    assert sac.target_entropy == pytest.approx(0.98 * np.log(5))
+    assert sac.model_config["fcnet_hiddens"] == [256, 256] and sac.model_config["fcnet_activation"] == "relu"
+    # 2.4 made one update of 256 per sampled env step: 256 trained per sampled step, from any fragment.
+    assert sac.training_intensity == 256.0
+
+
+def test_the_matched_preset_is_the_default_and_a_wrong_preset_is_refused():
+    default, matched = TrialSettings(env=ENVS["gridworld"], episodes=10), TrialSettings(
+        env=ENVS["gridworld"], episodes=10, baselines="matched")
+    for build in (ppo_config, sac_config, dqn_config):
+        assert build(default).to_dict() == build(matched).to_dict()
+    assert dqn_config(TrialSettings(env=ENVS["gridworld"], episodes=10, baselines="paper")).to_dict() == \
+        dqn_config(default).to_dict()  # the authors' DQN had PrefVeC's settings: one DQN for both
+    with pytest.raises(ValueError, match="unknown baselines preset 'authors'; choose one of: matched, paper"):
+        ppo_config(TrialSettings(env=ENVS["gridworld"], episodes=10, baselines="authors"))
+
+
+def test_tables_name_a_paper_preset_baseline_apart():
+    from rllib_prefvec.harness.registry import algorithm_label
+
+    assert [algorithm_label(a, "paper") for a in ("ppo", "sac", "cpo", "p3o", "dqn", "prefvec_d")] == [
+        "ppo (paper)", "sac (paper)", "cpo (paper)", "p3o (paper)", "dqn", "prefvec_d"]
+    assert algorithm_label("ppo", "matched") == "ppo"
+
+
 @pytest.mark.parametrize("algo", ["prefvec_d", "dqn", "ppo", "sac"])
 @pytest.mark.parametrize("time_limit", ["terminal", "truncate"])
 def test_every_rllib_algorithm_gets_the_same_time_limit_for_training_and_evaluation(algo, time_limit):
@@ -129,3 +179,24 @@ def test_omnisafe_trials_get_the_time_limit_as_env_config(monkeypatch):
               "eval_episodes": 2, "time_limit": "truncate"}
     compare._run_omnisafe_trial(config, "/tmp/unused")
     assert seen["env_config"] == {"time_limit": "truncate"}
+
+
+def test_a_runs_own_w_T_reaches_every_algorithm_and_prefvec_s_curriculum_ends_there():
+    from rllib_prefvec.algorithm.variants import static_curriculum
+    from rllib_prefvec.envs.tune_registration import read_env_contract
+    from rllib_prefvec.harness.training import build_algorithm_config
+
+    paper = ENVS["merge"].static_curriculum  # collision weights 0, -2, -50, -1000, -5000, -1e6
+    assert static_curriculum(paper) == [[w, 1.0] for w in (0.0, -2.0, -50.0, -1000.0, -5000.0, -1e6)]
+    assert static_curriculum(paper, [-100.0, 1.0]) == [[0.0, 1.0], [-2.0, 1.0], [-50.0, 1.0], [-100.0, 1.0]]
+    assert static_curriculum(paper, [-1000.0, 1.0]) == [[0.0, 1.0], [-2.0, 1.0], [-50.0, 1.0], [-1000.0, 1.0]]
+    with pytest.raises(ValueError, match="more than the first weight"):
+        static_curriculum(paper, [-100.0, 2.0])
+    settings = TrialSettings(env=ENVS["merge"], episodes=10, env_options={"target_preference": [-100.0, 1.0]})
+    for algo in ("prefvec_s", "dqn"):
+        config = build_algorithm_config(algo, settings)
+        assert config.env_config == {"time_limit": "terminal", "target_preference": [-100.0, 1.0]}
+        assert config.evaluation_config["env_config"]["target_preference"] == [-100.0, 1.0]
+    assert config.env_config is not settings.env_options
+    assert read_env_contract(ENVS["merge"].gym_id, config.env_config)["target_preference"] == [-100.0, 1.0]
+    assert build_algorithm_config("prefvec_s", settings).preferences[-1] == [-100.0, 1.0]

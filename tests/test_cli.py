@@ -135,3 +135,15 @@ def test_compare_runs_the_seeds_from_first_seed_on(tmp_path, monkeypatch, capsys
     assert calls == [[1, 2], [0, 1, 2]]
     assert "seed(s) 1, 2," in capsys.readouterr().out
     assert run_cli([*base, "--first-seed", "-1"]) == EXIT_BAD_INPUT
+
+
+def test_env_options_the_env_does_not_take_are_one_line_errors_before_ray_starts(tmp_path, capsys):
+    base = ["--env", "gridworld", "--episodes", "10", "--storage", str(tmp_path)]
+    cases = [(["train", "--algo", "dqn", *base, "--env-set", "no_such_option=1"], "does not take the env options"),
+             (["compare", "--algos", "dqn", *base, "--env-set", "target_preference=[1]"], "one weight per reward feature"),
+             (["train", "--algo", "dqn", *base, "--env-set", "time_limit=truncate"], "with --time-limit")]
+    for argv, message in cases:
+        assert run_cli(argv) == EXIT_BAD_INPUT
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1, err
+    assert "ray" not in sys.modules or not sys.modules["ray"].is_initialized()

@@ -181,6 +181,8 @@ def _netconvert_only_home(tmp_path):
     ({"backend": "sumo-gui"}, "backend must be one of"),
     ({"traffic_rate_per_s": -1.0}, "traffic_rate_per_s"),
     ({"preference": [1.0]}, "one weight per reward feature"),
+    ({"target_preference": [-100.0]}, "one weight per reward feature"),
+    ({"initial_ego_speed_ms": -1.0}, "initial_ego_speed_ms must be None or in"),
 ])
 def test_bad_arguments_are_rejected(kwargs, message, cache_dir):
     with pytest.raises(ValueError, match=message):
@@ -246,5 +248,30 @@ def test_a_merge_env_refuses_to_be_pickled_so_a_checkpoint_resumes_it_with_fresh
             _dumps(env)  # what ResumableEnvRunner tries at every checkpoint
         with pytest.raises(TypeError):
             pickle.dumps(env)
+    finally:
+        env.close()
+
+
+def test_a_runs_own_w_T_weights_the_reward_and_a_fixed_initial_speed_starts_every_episode(cache_dir):
+    # The paper's Fig. 2c: collision weights -100 / -1000 / -1e6; its auxiliary run starts the ego standing.
+    env = MergeEnv(network_cache_dir=cache_dir, target_preference=[-100.0, 1.0], initial_ego_speed_ms=0.0)
+    try:
+        assert env.target_preference.tolist() == [-100.0, 1.0] and env.preference.tolist() == [-100.0, 1.0]
+        assert MergeEnv.target_preference.tolist() == [-1e6, 1.0]  # the class's w_T is untouched
+        ego_speed = OBSERVATION_NAMES.index("ego_speed")
+        for seed in range(3):
+            observation, _ = env.reset(seed=seed)
+            assert observation[ego_speed] == 0.0
+            _, reward, _, _, info = env.step(1)  # keep speed: standing still, no distance
+            assert reward == pytest.approx(float(np.dot(info["phi"], [-100.0, 1.0])))
+        observation, _ = env.reset(seed=0, options={"ego_speed_ms": 5.0})  # a reset's option still wins
+        assert observation[ego_speed] == pytest.approx(5.0 / 50.0)
+    finally:
+        env.close()
+    # The default draws the speed, so standing at every reset would be a coincidence.
+    env = MergeEnv(network_cache_dir=cache_dir)
+    try:
+        speeds = [env.reset(seed=seed)[0][OBSERVATION_NAMES.index("ego_speed")] for seed in range(3)]
+        assert max(speeds) > 0.0
     finally:
         env.close()

@@ -16,8 +16,27 @@ def _prefvec_config(settings, mode: str, priority: str) -> PrefVeCConfig:
                   psi_architecture=settings.env.network_architecture)
     )
     if mode == "static":
-        config.curriculum(preferences=[list(row) for row in settings.env.static_curriculum])
+        config.curriculum(preferences=static_curriculum(settings.env.static_curriculum,
+                                                        settings.env_config.get("target_preference")))
     return config
+
+
+def static_curriculum(paper_rows, target=None) -> list[list[float]]:
+    """The env's static curriculum, ending at ``target`` when a run sets its own ``w_T``.
+
+    The paper lists one curriculum per env, ending at the env's ``w_T`` (Merge: collision weights 0,
+    −2, −50, −1000, −5000, −1e6). For another ``w_T`` (Merge at −100 or −1000, Fig. 2c) the rows
+    whose first (collision) weight is smaller in magnitude are kept, then ``w_T``: −100 gives 0, −2,
+    −50, −100. The other weights must be ``w_T``'s in every row (a ValueError otherwise).
+    """
+    rows = [[float(x) for x in row] for row in paper_rows]
+    if target is None or [float(x) for x in target] == rows[-1]:
+        return rows
+    target = [float(x) for x in target]
+    if any(row[1:] != target[1:] for row in rows):
+        raise ValueError(f"the static curriculum {rows} differs from w_T={target} in more than the first weight: "
+                         "give PrefVeC_S its tasks with .curriculum(preferences=[...]) (--curriculum preferences=...)")
+    return [row for row in rows if abs(row[0]) < abs(target[0])] + [target]
 
 
 def prefvec_d_config(settings) -> PrefVeCConfig:

@@ -65,6 +65,8 @@ class GridWorldEnv(PreferenceMixin, gym.Env):
 
     Args:
         preference: the preference vector ``w`` of the scalar reward; defaults to ``w_T``.
+        target_preference: this env's ``w_T`` instead of the class's (same length); ``preference``
+            defaults to it.
         authors_start_probability: probability of starting on the map's 'A' cell; otherwise the
             start is a uniform path cell at Manhattan distance >= 2 from the goal (the authors').
         time_limit: what the 20-step limit does: ``"terminal"`` (paper) or ``"truncate"``.
@@ -79,6 +81,7 @@ class GridWorldEnv(PreferenceMixin, gym.Env):
     def __init__(
         self,
         preference: Sequence[float] | None = None,
+        target_preference: Sequence[float] | None = None,
         authors_start_probability: float = 0.5,
         render_mode: str | None = None,
         time_limit: str = "terminal",
@@ -87,7 +90,7 @@ class GridWorldEnv(PreferenceMixin, gym.Env):
             raise ValueError(
                 f"authors_start_probability must be in [0, 1]; got {authors_start_probability}"
             )
-        self._init_preference(preference)
+        self._init_preference(preference, target_preference)
         self.authors_start_probability = authors_start_probability
         self.time_limit = check_time_limit_mode(time_limit)
         self._steps = 0

@@ -79,6 +79,8 @@ class IntersectionEnv(PreferenceMixin, gym.Env):
     Args:
         config: highway-env config overrides, merged into the authors' configuration.
         preference: the preference vector ``w`` of the scalar reward; defaults to ``w_T``.
+        target_preference: this env's ``w_T`` instead of the class's (same length); ``preference``
+            defaults to it.
         render_mode: highway-env's render mode (``"rgb_array"`` or ``"human"``).
         time_limit: what the 13 s limit does: ``"terminal"`` (paper) or ``"truncate"``.
         fast_simulation: run highway-env with the exact speed-ups of ``highway_speedups`` (the same
@@ -95,6 +97,7 @@ class IntersectionEnv(PreferenceMixin, gym.Env):
         self,
         config: Mapping[str, Any] | None = None,
         preference: Sequence[float] | None = None,
+        target_preference: Sequence[float] | None = None,
         render_mode: str | None = None,
         time_limit: str = "terminal",
         fast_simulation: bool = True,
@@ -106,7 +109,7 @@ class IntersectionEnv(PreferenceMixin, gym.Env):
         else:
             from highway_env.envs.intersection_env import IntersectionEnv as HighwayIntersectionEnv
 
-        self._init_preference(preference)
+        self._init_preference(preference, target_preference)
         self.config = merge_config(AUTHORS_CONFIG, config)
         self.render_mode = render_mode
         self.highway_env = HighwayIntersectionEnv(config=self.config, render_mode=render_mode)

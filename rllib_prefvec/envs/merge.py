@@ -84,6 +84,8 @@ class MergeEnv(PreferenceMixin, gym.Env):
 
     Args:
         preference: the preference vector ``w`` of the scalar reward; defaults to ``w_T``.
+        target_preference: this env's ``w_T`` instead of the class's (same length); ``preference``
+            defaults to it.
         backend: ``"libsumo"`` (fast, one simulation per process) or ``"traci"`` (a SUMO process per
             env, several per process, slower).
         traffic_rate_per_s: mean arrivals per second of highway vehicles at the main road's start.
@@ -92,6 +94,9 @@ class MergeEnv(PreferenceMixin, gym.Env):
             ``~/.cache/rllib_prefvec/sumo``).
         sumo_home: a SUMO installation to use instead of the eclipse-sumo wheel's.
         time_limit: what the 250-step limit does: ``"terminal"`` (paper) or ``"truncate"``.
+        initial_ego_speed_ms: the ego's speed at the start of every episode; None (default) draws
+            one from which it can still stop before the ramp's end. 0 is the paper's auxiliary run
+            (§VII-C: the ego starts standing). A reset's ``options["ego_speed_ms"]`` overrides it.
     """
 
     metadata = {"render_modes": [], "render_fps": int(1 / STEP_LENGTH_S)}
@@ -103,12 +108,14 @@ class MergeEnv(PreferenceMixin, gym.Env):
     def __init__(
         self,
         preference: Sequence[float] | None = None,
+        target_preference: Sequence[float] | None = None,
         backend: str = "libsumo",
         traffic_rate_per_s: float = 0.5,
         initial_headway_m: float = 40.0,
         network_cache_dir: str | os.PathLike | None = None,
         sumo_home: str | os.PathLike | None = None,
         time_limit: str = "terminal",
+        initial_ego_speed_ms: float | None = None,
     ):
         global _libsumo_owner
         self.time_limit = check_time_limit_mode(time_limit)
@@ -128,10 +135,13 @@ class MergeEnv(PreferenceMixin, gym.Env):
                 "backend='traci') (several per process, slower), or give each env its own process "
                 "(RLlib: one env per env runner, num_envs_per_env_runner=1)"
             )
-        self._init_preference(preference)
+        self._init_preference(preference, target_preference)
         self.backend = backend
         self.traffic_rate_per_s = float(traffic_rate_per_s)
         self.initial_headway_m = float(initial_headway_m)
+        if initial_ego_speed_ms is not None and not 0.0 <= initial_ego_speed_ms <= EGO_MAX_SPEED_MS:
+            raise ValueError(f"initial_ego_speed_ms must be None or in [0, {EGO_MAX_SPEED_MS}]; got {initial_ego_speed_ms}")
+        self.initial_ego_speed_ms = None if initial_ego_speed_ms is None else float(initial_ego_speed_ms)
         self.network = build_merge_network(network_cache_dir, sumo_home)
         self._binary = str(sumo_binary("sumo", sumo_home)) if backend == "traci" else "sumo"
         self.observation_space = gym.spaces.Box(_LOW, _HIGH, dtype=np.float32)
@@ -160,7 +170,7 @@ class MergeEnv(PreferenceMixin, gym.Env):
                     self._add_highway_vehicle(float(position), f"{float(speed):.2f}")
             else:
                 self._add_traffic()
-            self._add_ego(options.get("ego_position_m"), options.get("ego_speed_ms"))
+            self._add_ego(options.get("ego_position_m"), options.get("ego_speed_ms", self.initial_ego_speed_ms))
             observation = self._observe()
         except _sumo_exceptions() as error:
             raise self._failure("reset", error) from error

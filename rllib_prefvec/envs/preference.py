@@ -37,14 +37,21 @@ class PreferenceMixin:
     """Holds the env's preference vector and turns reward features into the scalar reward.
 
     Subclasses set ``feature_names`` and ``target_preference`` and call
-    ``_init_preference(preference)`` in ``__init__``.
+    ``_init_preference(preference, target_preference)`` in ``__init__``.
     """
 
     feature_names: tuple[str, ...]
     target_preference: np.ndarray
 
-    def _init_preference(self, preference: Sequence[float] | None) -> None:
-        self.target_preference = as_preference(self.target_preference, self.feature_names)
+    def _init_preference(self, preference: Sequence[float] | None,
+                         target_preference: Sequence[float] | None = None) -> None:
+        """Check and set ``w`` (default ``w_T``) and, if given, this env's own ``w_T``.
+
+        A run's ``w_T`` (e.g. Merge's collision weight −100, −1000 or −1e6, the paper's Fig. 2c) is
+        what PrefVeC's curriculum ends at and what the baselines' scalar reward uses.
+        """
+        target = self.target_preference if target_preference is None else target_preference
+        self.target_preference = as_preference(target, self.feature_names)
         self.preference = self.target_preference.copy()
         if preference is not None:
             self.set_preference(preference)

@@ -104,3 +104,24 @@ def check_env_contract(env_id: str, env_config: dict[str, Any] | None = None) ->
         raise ValueError(f"env {env_id} does not keep the env contract (docs/own-env.md): it needs "
                          + "; ".join(problems))
     return env
+
+
+def check_env_options(gym_id: str, options: dict[str, Any] | None) -> dict[str, Any]:
+    """``options`` (env keyword arguments) if the env takes them, else a one-line ValueError.
+
+    The env is built once with them and closed, so a misspelt name or a bad value fails before
+    Ray starts rather than in every trial. ``time_limit`` has its own flag and is refused here.
+    """
+    from rllib_prefvec.envs.time_limit import make_with_time_limit
+
+    options = dict(options or {})
+    if not options:
+        return options
+    if "time_limit" in options:
+        raise ValueError("set the time limit with --time-limit, not as an env option")
+    try:
+        instance = make_with_time_limit(resolve_env_id(gym_id), **options)
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{gym_id} does not take the env options {options}: {error}") from None
+    instance.close()
+    return options

@@ -20,7 +20,7 @@ from typing import Sequence
 from rllib_prefvec.constants import ONE_LEARNER_ONLY
 from rllib_prefvec.harness.cluster import check_cluster_address
 from rllib_prefvec.envs.time_limit import TIME_LIMIT_MODES
-from rllib_prefvec.harness.registry import ALGORITHMS, ENVS, get_algorithm, get_env, is_prefvec
+from rllib_prefvec.harness.registry import ALGORITHMS, BASELINE_PRESETS, ENVS, get_algorithm, get_env, is_prefvec
 
 EXIT_OK, EXIT_TRIAL_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 DEFAULT_STORAGE = "prefvec_results"
@@ -76,6 +76,16 @@ def parse_settings(pairs: Sequence[str], flag: str) -> dict:
     return settings
 
 
+def _check_env_options(args: argparse.Namespace) -> dict:
+    """``--env-set``'s options, checked by building the env once with them (gymnasium loads only if given)."""
+    options = parse_settings(args.env_set, "--env-set")
+    if not options:
+        return options
+    from rllib_prefvec.envs.user_envs import check_env_options
+
+    return check_env_options(get_env(args.env).gym_id, options)
+
+
 def check_num_learners(algos: Sequence[str], num_learners: int) -> None:
     """PrefVeC's variants train on one learner: refuse more before Ray starts."""
     prefvec = [algo for algo in algos if is_prefvec(algo)]
@@ -113,6 +123,12 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--num-learners", type=_non_negative_int, default=0,
                        help="RLlib learner processes per trial (default 0: learn in the trial's process); "
                             "PrefVeC takes 0 or 1")
+    train.add_argument("--env-set", action="append", default=[], metavar="NAME=VALUE",
+                       help="an env keyword argument for training and evaluation (JSON value), e.g. "
+                            "--env-set target_preference=[-100,1] or, on merge, --env-set initial_ego_speed_ms=0")
+    train.add_argument("--baselines", choices=BASELINE_PRESETS, default="matched",
+                       help="the baselines' preset: matched (default: PrefVeC's network, replay and update "
+                            "ratio) or paper (PPO, SAC, CPO, P3O as the paper's authors ran them)")
     train.add_argument("--time-limit", choices=TIME_LIMIT_MODES, default="terminal",
                        help="the env's time limit ends episodes as terminal (default, the paper's runs) "
                             "or truncates them (algorithms bootstrap there)")
@@ -139,6 +155,12 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--num-learners", type=_non_negative_int, default=0,
                          help="RLlib learner processes per trial (default 0: learn in the trial's process); "
                               "PrefVeC takes 0 or 1")
+    compare.add_argument("--env-set", action="append", default=[], metavar="NAME=VALUE",
+                         help="an env keyword argument for training and evaluation (JSON value), e.g. "
+                              "--env-set target_preference=[-100,1] or, on merge, --env-set initial_ego_speed_ms=0")
+    compare.add_argument("--baselines", choices=BASELINE_PRESETS, default="matched",
+                         help="the baselines' preset: matched (default: PrefVeC's network, replay and update "
+                              "ratio) or paper (PPO, SAC, CPO, P3O as the paper's authors ran them)")
     compare.add_argument("--time-limit", choices=TIME_LIMIT_MODES, default="terminal",
                          help="the env's time limit, the same for every algorithm: terminal (default, the "
                               "paper's runs) or truncate (bootstrap there)")
@@ -228,6 +250,7 @@ def _compare(args: argparse.Namespace) -> int:
         check_storage(args.storage)
         check_num_learners(algos, args.num_learners)
         training, curriculum = parse_settings(args.set, "--set"), parse_settings(args.curriculum, "--curriculum")
+        env_options = _check_env_options(args)
         if args.address is not None:
             check_cluster_address(args.address)
     except (ValueError, ConnectionError) as error:
@@ -247,7 +270,8 @@ def _compare(args: argparse.Namespace) -> int:
             storage=args.storage, num_env_runners=args.num_env_runners, address=args.address,
             eval_interval_episodes=args.eval_interval, eval_episodes=args.eval_episodes, resume=args.resume,
             time_limit=args.time_limit, stop_at_episodes=args.stop_at, num_learners=args.num_learners,
-            prefvec_training=training, prefvec_curriculum=curriculum,
+            prefvec_training=training, prefvec_curriculum=curriculum, baselines=args.baselines,
+            env_options=env_options,
         )
     except (ValueError, ConnectionError) as error:
         print(f"prefvec compare: error: {error}", file=sys.stderr)
@@ -277,7 +301,8 @@ def _train_through_compare(args: argparse.Namespace) -> int:
         outcome = run_comparison(env=args.env, algos=[args.algo], seeds=[args.seed], episodes=args.episodes,
                                  storage=args.storage, address=args.address,
                                  eval_interval_episodes=args.eval_interval, eval_episodes=args.eval_episodes,
-                                 time_limit=args.time_limit)
+                                 time_limit=args.time_limit, baselines=args.baselines,
+                                 env_options=parse_settings(args.env_set, "--env-set"))
     except ConnectionError as error:  # the cluster refused this machine's Ray token
         print(f"prefvec train: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -293,6 +318,7 @@ def _train(args: argparse.Namespace) -> int:
         get_algorithm(args.algo)
         check_storage(args.storage)
         check_num_learners([args.algo], args.num_learners)
+        _check_env_options(args)
         if args.address is not None:
             check_cluster_address(args.address)
     except (ValueError, ConnectionError) as error:
@@ -318,6 +344,8 @@ def _train(args: argparse.Namespace) -> int:
             eval_episodes=args.eval_episodes,
             time_limit=args.time_limit,
             num_learners=args.num_learners,
+            baselines=args.baselines,
+            env_options=parse_settings(args.env_set, "--env-set"),
         )
     except ConnectionError as error:  # the cluster refused this machine's Ray token
         print(f"prefvec train: error: {error}", file=sys.stderr)

@@ -24,8 +24,9 @@ from rllib_prefvec.constants import REPLAY
 from rllib_prefvec.envs.time_limit import check_time_limit_mode
 from rllib_prefvec.harness.cluster import check_cluster_address, cpus_per_env_runner, init_ray
 from rllib_prefvec.harness.metrics_callback import EpisodeOutcomeMetrics
+from rllib_prefvec.envs.user_envs import check_env_options
 from rllib_prefvec.harness.training import ProgressPrinter, TrialSettings, build_algorithm_config
-from rllib_prefvec.harness.registry import folder_name, get_algorithm, get_env, is_prefvec
+from rllib_prefvec.harness.registry import check_baseline_preset, folder_name, get_algorithm, get_env, is_prefvec
 
 # What every trial reports to Tune (docs/design.md, "Result keys"); PrefVeC adds its curriculum and replay share.
 COMMON_KEYS = ("episodes_total", "env_steps_total", "collision_rate", "success_rate", "episode_return_mean")
@@ -64,6 +65,8 @@ def _settings(config: dict[str, Any], env_error_dir: str | None) -> TrialSetting
         env_error_dir=env_error_dir,
         time_limit=config.get("time_limit", "terminal"),
         num_learners=config.get("num_learners", 0),
+        baselines=config.get("baselines", "matched"),
+        env_options=dict(config.get("env_options") or {}),
     )
 
 
@@ -104,7 +107,7 @@ def _run_omnisafe_trial(config: dict[str, Any], trial_dir: str) -> None:
     run = get_algorithm(config["algo"]).resolve_builder()
     run(config["algo"], config["env"], config["episodes"], config["seed"], os.path.join(trial_dir, "omnisafe"),
         threads=1, eval_interval=config["eval_interval_episodes"], eval_episodes=config["eval_episodes"],
-        env_config={"time_limit": config.get("time_limit", "terminal")},
+        env_config={"time_limit": config.get("time_limit", "terminal"), **(config.get("env_options") or {})},
         on_record=lambda record: tune.report(omnisafe_metrics(record)))
 
 
@@ -252,6 +255,8 @@ def run_comparison(
     num_learners: int = 0,
     prefvec_training: dict[str, Any] | None = None,
     prefvec_curriculum: dict[str, Any] | None = None,
+    baselines: str = "matched",
+    env_options: dict[str, Any] | None = None,
 ) -> ComparisonOutcome:
     """Train every algorithm of ``algos`` with every seed of ``seeds`` on ``env`` in one Tune run.
 
@@ -276,6 +281,10 @@ def run_comparison(
         prefvec_training: keyword arguments of ``PrefVeCConfig.training()`` for the PrefVeC
             variants of the comparison (the baselines keep theirs), e.g. ``{"td_loss": "huber"}``.
         prefvec_curriculum: the same for ``PrefVeCConfig.curriculum()``, e.g. ``{"max_tasks": 3}``.
+        baselines: the baselines' preset: ``"matched"`` (PrefVeC's network, replay and update
+            ratio) or ``"paper"`` (PPO, SAC, CPO and P3O as the paper's authors ran them).
+        env_options: more keyword arguments of the env for every trial, e.g. ``{"target_preference":
+            [-100.0, 1.0]}`` (``TrialSettings.env_options``).
     """
     env_entry = get_env(env)
     check_time_limit_mode(time_limit)
@@ -288,6 +297,8 @@ def run_comparison(
     if stop_at_episodes is not None and not 1 <= stop_at_episodes <= episodes:
         raise ValueError(f"--stop-at must be in [1, --episodes={episodes}]; got {stop_at_episodes}")
     check_prefvec_settings(prefvec_training, prefvec_curriculum)
+    check_baseline_preset(baselines)
+    env_options = check_env_options(env_entry.gym_id, env_options)
     storage_path = Path(storage).expanduser().resolve()
     previous = latest_experiment(storage_path, env) if resume else None
     if resume and previous is None:
@@ -322,6 +333,8 @@ def run_comparison(
                     "num_learners": num_learners,
                     "prefvec_training": dict(prefvec_training or {}),
                     "prefvec_curriculum": dict(prefvec_curriculum or {}),
+                    "baselines": baselines,
+                    "env_options": env_options,
                 },
                 tune_config=tune.TuneConfig(trial_name_creator=_trial_name, trial_dirname_creator=_trial_name),
                 run_config=tune.RunConfig(

@@ -156,6 +156,25 @@ ALGORITHMS: dict[str, AlgorithmEntry] = {
 }
 
 
+# The baselines' presets (baselines/rllib_baselines.py, baselines/omnisafe_runner.py): "matched"
+# gives them PrefVeC's network, replay and update ratio; "paper" runs them as the paper's authors did.
+BASELINE_PRESETS = ("matched", "paper")
+# The algorithms whose settings the preset changes; DQN and the PrefVeC variants are the same in both.
+PRESET_ALGORITHMS = frozenset({"ppo", "sac", "cpo", "p3o"})
+
+
+def check_baseline_preset(preset: str) -> str:
+    """``preset`` if it is one of ``BASELINE_PRESETS``, else a ValueError naming them."""
+    if preset not in BASELINE_PRESETS:
+        raise ValueError(f"unknown baselines preset {preset!r}; choose one of: {', '.join(BASELINE_PRESETS)}")
+    return preset
+
+
+def algorithm_label(algo: str, preset: str = "matched") -> str:
+    """How tables name ``algo`` run in ``preset``: ``"ppo (paper)"``; plain where the preset changes nothing."""
+    return f"{algo} ({preset})" if preset == "paper" and algo in PRESET_ALGORITHMS else algo
+
+
 def folder_name(env: str) -> str:
     """``env`` as a piece of a folder name: your own env's ``module:Class`` or ``ns/Name-v0`` flattened."""
     return re.sub(r"[^A-Za-z0-9._-]", "_", env)

@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from rllib_prefvec.harness.results import episodes_to_threshold, evaluation_rounds, load_progress, mean_std
+from rllib_prefvec.harness.registry import algorithm_label
 
 TABLE_COLUMNS = ("algorithm", "seeds", "final eval success", "final eval collisions", "best eval success",
                  "best eval collisions", "episodes to success ≥ 90% & collisions ≤ 2%", "wall time per run")
@@ -44,7 +45,9 @@ def load_trials(experiment_dir: str | Path) -> list[Trial]:
         if "algo" not in params:
             continue  # not a comparison trial
         progress = load_progress(trial_dir)
-        trials.append(Trial(params["env"], params["algo"], int(params["seed"]), progress, evaluation_rounds(progress)))
+        # A baseline run in the "paper" preset is its own row: "ppo (paper)" beside "ppo".
+        algo = algorithm_label(params["algo"], params.get("baselines", "matched"))
+        trials.append(Trial(params["env"], algo, int(params["seed"]), progress, evaluation_rounds(progress)))
     if not trials:
         raise ValueError(f"{experiment_dir} holds no comparison trials with results "
                          "(expected the folder `prefvec compare` printed)")

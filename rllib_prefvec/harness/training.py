@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import functools
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -19,8 +19,9 @@ from ray import tune
 from rllib_prefvec.harness.cluster import check_cluster_address, cpus_per_env_runner, init_ray
 from rllib_prefvec.envs.time_limit import check_time_limit_mode
 from rllib_prefvec.envs.tune_registration import read_env_errors, register_tune_env
+from rllib_prefvec.envs.user_envs import check_env_options
 from rllib_prefvec.harness.metrics_callback import EVALUATE_ON_DEMAND, EpisodeOutcomeMetrics
-from rllib_prefvec.harness.registry import EnvEntry, folder_name, get_algorithm, get_env
+from rllib_prefvec.harness.registry import EnvEntry, check_baseline_preset, folder_name, get_algorithm, get_env
 
 
 @dataclass(frozen=True)
@@ -40,6 +41,12 @@ class TrialSettings:
             (the paper's runs) or ``"truncate"`` (bootstrap there).
         num_learners: RLlib's learner processes (0: learn in the trial's own process; on a
             cluster, one per GPU or node). PrefVeC takes 0 or 1.
+        baselines: the baselines' preset: ``"matched"`` (PrefVeC's network, replay and update
+            ratio) or ``"paper"`` (as the paper's authors ran PPO, SAC, CPO and P3O); see
+            ``baselines.rllib_baselines``. PrefVeC and DQN are the same in both.
+        env_options: more keyword arguments of the env, for training and evaluation alike, e.g.
+            ``{"target_preference": [-100.0, 1.0]}`` (a run's own ``w_T``) or, on Merge,
+            ``{"initial_ego_speed_ms": 0.0}``.
     """
 
     env: EnvEntry
@@ -52,11 +59,13 @@ class TrialSettings:
     env_error_dir: str | None = None
     time_limit: str = "terminal"
     num_learners: int = 0
+    baselines: str = "matched"
+    env_options: dict[str, Any] = field(default_factory=dict)
 
     @property
     def env_config(self) -> dict[str, Any]:
         """Keyword arguments of the training env."""
-        return {"time_limit": self.time_limit}
+        return {"time_limit": self.time_limit, **self.env_options}
 
 
 @dataclass
@@ -123,6 +132,8 @@ def run_training(
     time_limit: str = "terminal",
     stop_episodes: int | None = None,
     num_learners: int = 0,
+    baselines: str = "matched",
+    env_options: dict[str, Any] | None = None,
 ) -> TrainingOutcome:
     """Train ``algo`` on ``env`` for ``episodes`` episodes as one Tune experiment.
 
@@ -145,10 +156,14 @@ def run_training(
         stop_episodes: stop the trial here instead of at the budget (the curriculum still splits
             ``episodes``): e.g. the first 6,000 episodes of a 20,000-episode run, for ablations.
         num_learners: RLlib's learner processes (PrefVeC: 0 or 1).
+        baselines: the baselines' preset, ``"matched"`` or ``"paper"`` (``TrialSettings.baselines``).
+        env_options: more keyword arguments of the env (``TrialSettings.env_options``).
     """
     env_entry = get_env(env)
     get_algorithm(algo)
     check_time_limit_mode(time_limit)
+    check_baseline_preset(baselines)
+    check_env_options(env_entry.gym_id, env_options)
     if episodes < 1:
         raise ValueError(f"episodes must be a positive integer; got {episodes}")
     if stop_episodes is not None and not 1 <= stop_episodes <= episodes:
@@ -175,6 +190,8 @@ def run_training(
             env_error_dir=str(experiment_path / "env_errors"),
             time_limit=time_limit,
             num_learners=num_learners,
+            baselines=baselines,
+            env_options=dict(env_options or {}),
         )
         config = build_algorithm_config(algo, settings)
         if training_overrides:
