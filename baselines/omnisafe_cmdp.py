@@ -1,17 +1,26 @@
 """OmniSafe CMDP adapters of the project's envs, for the CPO and P3O baselines (docs/design.md, "Baselines").
 
-Each env (docs/design.md, "Env contract") is exposed to OmniSafe 0.5.0 as a constrained MDP:
+Each env (docs/design.md, "Env contract") is exposed to OmniSafe 0.5.0 as a constrained MDP under
+one of two presets (``PRESETS``, the runner's ``preset`` argument):
 
-- reward = φ·w_T without the collision component (the imbalanced part becomes the constraint);
-- cost = the collision feature φ[0], so an episode's cost is 1 if it ended in a collision, else 0;
-- action space ``Box(-1, 1)``, because OmniSafe 0.5.0 has no discrete-action actor. Ordinal envs
-  (Intersection, Merge: slower / keep / faster) get a 1-D action cut at ±1/3; GridWorld's five
-  moves get a 5-D action and take the argmax (``box_to_discrete``).
+- ``"matched"`` (default): reward = φ·w_T without the collision component (the imbalanced part
+  becomes the constraint); cost = the collision feature φ[0] (an episode costs 1 if it ended in a
+  collision, else 0); action ``Box(-1, 1)`` for OmniSafe's Gaussian actor: Intersection and Merge
+  (slower / keep / faster) get a 1-D action cut at ±1/3, GridWorld's five moves a 5-D action read
+  by argmax (``box_to_discrete``).
+- ``"paper"``, the paper authors' framing (their OmniSafe fork, ``szkLaszlo/omnisafe`` branch
+  ``dev-discrete``, whose envs return ``info["cost"] = |w_T[0]·φ[0]|``): reward = the full φ·w_T;
+  cost = ``PAPER_COLLISION_COST``·φ[0], i.e. 1000 on a collision step (the authors' value on the
+  GridWorld and Intersection they ran; kept at 1000 on Merge, whose w_T[0] is -1e6, so that a cost
+  limit means the same share of episodes on every env); the env's own ``Discrete`` action, for the
+  categorical actor of ``baselines.omnisafe_categorical`` (``categorical_to_discrete``).
 
 Cost limit: OmniSafe compares its ``cost_limit`` with the mean episode cost (its ``Metrics/EpCost``,
-a 50-episode moving average). With the cost above, the mean episode cost *is* the collision rate,
-so ``DEFAULT_COST_LIMIT = 0.02`` expected collisions per episode means "at most 2% of episodes
-end in a collision" (the paper's success criterion, ``rllib_prefvec.harness.results.COLLISION_THRESHOLD``).
+a 50-episode moving average). Under "matched" that mean *is* the collision rate, so
+``DEFAULT_COST_LIMIT = 0.02`` means "at most 2% of episodes end in a collision" (the paper's
+success criterion, ``rllib_prefvec.harness.results.COLLISION_THRESHOLD``). Under "paper" it is
+1000 times the collision rate: the authors' ``PAPER_COST_LIMIT = 25`` (OmniSafe's YAML default)
+allows about 2.5% of episodes to collide.
 
 The time limit is each env's own (terminal by default, as for every other algorithm; the env's
 ``time_limit="truncate"`` makes it a truncation), so OmniSafe's ``TimeLimit`` wrapper is switched off. Every finished episode's outcome
@@ -20,8 +29,8 @@ compute our own rates instead of relying on OmniSafe's moving averages.
 
 ``import omnisafe`` takes ~10 s here and puts a ``safety_gymnasium`` stand-in in ``sys.modules``
 (``baselines.omnisafe_compat``). This module therefore imports it only in
-``register_omnisafe_envs()``: the pure parts (action mapping, reward/cost split, ``ConstrainedEnv``)
-stay importable and testable without OmniSafe.
+``register_omnisafe_envs()``: the pure parts (presets, action mapping, reward/cost split,
+``ConstrainedEnv``) stay importable and testable without OmniSafe.
 """
 
 from __future__ import annotations
@@ -39,7 +48,13 @@ from rllib_prefvec.harness.registry import ENVS, EnvEntry
 
 COLLISION_FEATURE = "collision"
 ORDINAL_THRESHOLD = 1.0 / 3.0
-DEFAULT_COST_LIMIT = 0.02
+
+MATCHED, PAPER = "matched", "paper"
+PRESETS = (MATCHED, PAPER)
+DEFAULT_COST_LIMIT = 0.02  # "matched": expected collisions per episode
+PAPER_COST_LIMIT = 25.0  # "paper": expected cost per episode, 1000 per collision
+DEFAULT_COST_LIMITS: dict[str, float] = {MATCHED: DEFAULT_COST_LIMIT, PAPER: PAPER_COST_LIMIT}
+PAPER_COLLISION_COST = 1000.0
 
 ORDINAL, ARGMAX = "ordinal", "argmax"
 # How each env's Discrete actions are read from OmniSafe's Box action.
@@ -48,6 +63,13 @@ ACTION_KINDS: dict[str, str] = {"gridworld": ARGMAX, "intersection": ORDINAL, "m
 # OmniSafe names its log folder f"{algo}-{{{env_id}}}" (algo_wrapper.py:131): a '/' in the id would
 # nest folders, so the OmniSafe ids replace it.
 OMNISAFE_ENV_IDS: dict[str, str] = {entry.gym_id: entry.gym_id.replace("/", "-") for entry in ENVS.values()}
+
+
+def check_preset(preset: Any) -> str:
+    """``preset`` itself if it is one of ``PRESETS``; raises ValueError naming the choices otherwise."""
+    if not isinstance(preset, str) or preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; choose one of: {', '.join(map(repr, PRESETS))}")
+    return preset
 
 
 def resolve_env_entry(env: str) -> EnvEntry:
@@ -125,19 +147,57 @@ def box_to_discrete(action: Any, kind: str, num_actions: int) -> int:
     return argmax_box_to_discrete(action, num_actions)
 
 
+def categorical_to_discrete(action: Any, num_actions: int) -> int:
+    """Discrete action of a categorical actor ("paper"): one integral value in [0, num_actions).
+
+    :param action: an integer, or an array / tensor holding one (OmniSafe passes the actor's sample
+        as a one-element tensor; integral floats are accepted, as its buffers store float32).
+    :param num_actions: number of discrete actions of the env.
+    """
+    array = np.asarray(action).reshape(-1)
+    if array.shape != (1,) or array.dtype == np.bool_ or not np.issubdtype(array.dtype, np.number):
+        raise ValueError(f"expected one integer action; got {action!r}")
+    value = array[0]
+    if not np.isfinite(value) or value != np.floor(value) or not 0 <= value < num_actions:
+        raise ValueError(f"a categorical action must be an integer in [0, {num_actions}); got {value!r}")
+    return int(value)
+
+
 # ----------------------------------------------------------------------------- reward and cost
-def reward_and_cost(phi: Sequence[float] | np.ndarray,
-                    target_preference: Sequence[float] | np.ndarray) -> tuple[float, float]:
-    """(reward, cost) of a transition: φ·w_T without its first (collision) term, and φ[0].
+def _features(phi: Any, target_preference: Any) -> tuple[np.ndarray, np.ndarray]:
+    phi, w = np.asarray(phi, dtype=np.float64), np.asarray(target_preference, dtype=np.float64)
+    if phi.ndim != 1 or phi.shape != w.shape or phi.size < 1:
+        raise ValueError(f"phi and w_T must be 1-D of the same length; got shapes {phi.shape} and {w.shape}")
+    return phi, w
+
+
+def matched_reward_and_cost(phi: Sequence[float] | np.ndarray,
+                            target_preference: Sequence[float] | np.ndarray) -> tuple[float, float]:
+    """"matched" (reward, cost) of a transition: φ·w_T without its first (collision) term, and φ[0].
 
     :param phi: the transition's reward features; ``phi[0]`` is the collision feature.
     :param target_preference: the env's w_T, one weight per feature.
     """
-    phi = np.asarray(phi, dtype=np.float64)
-    w = np.asarray(target_preference, dtype=np.float64)
-    if phi.ndim != 1 or phi.shape != w.shape or phi.size < 1:
-        raise ValueError(f"phi and w_T must be 1-D of the same length; got shapes {phi.shape} and {w.shape}")
+    phi, w = _features(phi, target_preference)
     return float(phi[1:] @ w[1:]), float(phi[0])
+
+
+def paper_reward_and_cost(phi: Sequence[float] | np.ndarray,
+                          target_preference: Sequence[float] | np.ndarray) -> tuple[float, float]:
+    """"paper" (reward, cost) of a transition: the full φ·w_T, and ``PAPER_COLLISION_COST``·φ[0].
+
+    :param phi: the transition's reward features; ``phi[0]`` is the collision feature.
+    :param target_preference: the env's w_T, one weight per feature.
+    """
+    phi, w = _features(phi, target_preference)
+    return float(phi @ w), PAPER_COLLISION_COST * float(phi[0])
+
+
+def reward_and_cost(phi: Sequence[float] | np.ndarray, target_preference: Sequence[float] | np.ndarray,
+                    preset: str = MATCHED) -> tuple[float, float]:
+    """(reward, cost) of a transition under ``preset`` (``matched_reward_and_cost`` by default)."""
+    split = paper_reward_and_cost if check_preset(preset) == PAPER else matched_reward_and_cost
+    return split(phi, target_preference)
 
 
 @dataclass(frozen=True)
@@ -157,14 +217,17 @@ class EpisodeOutcome:
 
 
 class ConstrainedEnv:
-    """One of our gymnasium envs seen as a CMDP with a Box action; numpy in and out, no OmniSafe.
+    """One of our gymnasium envs seen as a CMDP under a preset; numpy in and out, no OmniSafe.
 
     :param env: the env, by CLI name, gymnasium id or OmniSafe id.
     :param env_config: keyword arguments for ``gymnasium.make`` (e.g. ``{"backend": "traci"}``).
+    :param preset: ``"matched"`` (Box action, reward without the collision term, 0/1 cost) or
+        ``"paper"`` (the env's Discrete action, full φ·w_T reward, cost 1000 per collision).
     """
 
-    def __init__(self, env: str, env_config: Mapping[str, Any] | None = None):
+    def __init__(self, env: str, env_config: Mapping[str, Any] | None = None, preset: str = MATCHED):
         self.entry = resolve_env_entry(env)
+        self.preset = check_preset(preset)
         self.env_config = dict(env_config or {})
         self.env = make_with_time_limit(self.entry.gym_id, **self.env_config)
         try:
@@ -191,8 +254,14 @@ class ConstrainedEnv:
         if self.num_actions != self.entry.num_actions:
             raise ValueError(f"{self.entry.gym_id} has {self.num_actions} actions; "
                              f"the registry says {self.entry.num_actions}")
-        dim = box_action_dim(self.action_kind, self.num_actions)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(dim,), dtype=np.float32)
+        if self.preset == PAPER:
+            if not isinstance(self.env.action_space, gym.spaces.Discrete) or int(self.env.action_space.start) != 0:
+                raise ValueError(f"the paper preset needs a Discrete action space starting at 0; "
+                                 f"got {self.env.action_space}")
+            self.action_space = self.env.action_space
+        else:
+            dim = box_action_dim(self.action_kind, self.num_actions)
+            self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(dim,), dtype=np.float32)
         self.observation_space = self.env.observation_space
         if not isinstance(self.observation_space, gym.spaces.Box) or len(self.observation_space.shape) != 1:
             raise ValueError(f"OmniSafe's CPO/P3O need a 1-D Box observation; got {self.observation_space}")
@@ -210,12 +279,18 @@ class ConstrainedEnv:
         self._episode_return, self._episode_length = 0.0, 0
         return observation, info
 
-    def step(self, box_action: Any) -> tuple[np.ndarray, float, float, bool, bool, dict[str, Any]]:
-        """Step with a Box action; returns (obs, reward, cost, terminated, truncated, info)."""
-        action = box_to_discrete(box_action, self.action_kind, self.num_actions)
+    def to_discrete(self, action: Any) -> int:
+        """The env's discrete action for an action of ``action_space`` (Box under "matched", index under "paper")."""
+        if self.preset == PAPER:
+            return categorical_to_discrete(action, self.num_actions)
+        return box_to_discrete(action, self.action_kind, self.num_actions)
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, float, bool, bool, dict[str, Any]]:
+        """Step with an action of ``action_space``; returns (obs, reward, cost, terminated, truncated, info)."""
+        action = self.to_discrete(action)
         observation, _, terminated, truncated, info = self.env.step(action)
         phi = np.asarray(info["phi"], dtype=np.float64)
-        reward, cost = reward_and_cost(phi, self.target_preference)
+        reward, cost = reward_and_cost(phi, self.target_preference, self.preset)
         self.total_steps += 1
         self._episode_length += 1
         self._episode_return += float(phi @ self.target_preference)
@@ -243,13 +318,16 @@ class ConstrainedEnv:
 # only route for more keyword arguments, custom_cfgs["env_cfgs"], raises KeyError for CPO/P3O
 # (their YAML has no env_cfgs; tools.py:274). The runner's worker process sets them here instead.
 _PROCESS_ENV_CONFIG: dict[str, dict[str, Any]] = {}
+_PROCESS_PRESETS: dict[str, str] = {}
 # The adapter that holds each env's training config, per gym id (see PrefVeCCMDP).
 _PRIMARY_ADAPTERS: dict[str, weakref.ref] = {}
 
 
-def set_process_env_config(env: str, env_config: Mapping[str, Any] | None) -> None:
-    """Keyword arguments for every OmniSafe-built adapter of ``env`` created later in this process."""
-    _PROCESS_ENV_CONFIG[resolve_env_entry(env).gym_id] = dict(env_config or {})
+def set_process_env_config(env: str, env_config: Mapping[str, Any] | None, preset: str = MATCHED) -> None:
+    """Keyword arguments and preset for every OmniSafe-built adapter of ``env`` created later in this process."""
+    gym_id = resolve_env_entry(env).gym_id
+    _PROCESS_PRESETS[gym_id] = check_preset(preset)
+    _PROCESS_ENV_CONFIG[gym_id] = dict(env_config or {})
 
 
 def adapter_env_config(entry: EnvEntry, explicit: Mapping[str, Any] | None, primary_alive: bool) -> dict[str, Any]:
@@ -287,13 +365,16 @@ def register_omnisafe_envs() -> type:
     from omnisafe.envs.core import CMDP, env_register
 
     class PrefVeCCMDP(CMDP):
-        """OmniSafe CMDP of a prefvec env: Box(-1, 1) action, reward φ·w_T minus collision, cost φ[0].
+        """OmniSafe CMDP of a prefvec env, framed by a preset (see ``ConstrainedEnv``).
 
         :param env_id: an id of ``OMNISAFE_ENV_IDS``.
         :param num_envs: must be 1 (OmniSafe's AutoReset and Unsqueeze wrappers need a single env).
         :param device: torch device of the returned tensors.
         :param env_config: keyword arguments of the gymnasium env; default: the process config, plus
             the registry's evaluation config when another adapter of the env is alive.
+        :param preset: ``"matched"`` or ``"paper"``; default: the process preset (``set_process_env_config``).
+            Under "paper" the action space is ``Discrete``: the worker must have installed
+            ``baselines.omnisafe_categorical`` for OmniSafe to accept it.
         """
 
         _support_envs: ClassVar[list[str]] = list(OMNISAFE_ENV_IDS.values())
@@ -303,7 +384,8 @@ def register_omnisafe_envs() -> type:
         _num_envs = 1
 
         def __init__(self, env_id: str, num_envs: int = 1, device: Any = "cpu",
-                     env_config: Mapping[str, Any] | None = None, **kwargs: Any) -> None:
+                     env_config: Mapping[str, Any] | None = None, preset: str | None = None,
+                     **kwargs: Any) -> None:
             super().__init__(env_id)
             if num_envs != 1:
                 raise ValueError(f"PrefVeCCMDP runs one env per adapter; got num_envs={num_envs} "
@@ -314,7 +396,8 @@ def register_omnisafe_envs() -> type:
             primary = _PRIMARY_ADAPTERS.get(entry.gym_id)
             primary_alive = primary is not None and primary() is not None
             self._device = torch.device(device)
-            self._core = ConstrainedEnv(entry.gym_id, adapter_env_config(entry, env_config, primary_alive))
+            preset = _PROCESS_PRESETS.get(entry.gym_id, MATCHED) if preset is None else preset
+            self._core = ConstrainedEnv(entry.gym_id, adapter_env_config(entry, env_config, primary_alive), preset)
             if env_config is None and not primary_alive:
                 _PRIMARY_ADAPTERS[entry.gym_id] = weakref.ref(self)
             self._action_space = self._core.action_space

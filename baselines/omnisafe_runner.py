@@ -7,18 +7,27 @@ and ``import omnisafe`` installs a ``safety_gymnasium`` stand-in; neither may le
 ``multiprocessing`` queue; ``run_omnisafe`` hands each to ``on_record`` in the calling process as it
 arrives, and returns them all at the end.
 
-Budget: we count episodes, OmniSafe counts steps. An epoch is ``episodes_per_epoch`` episodes'
-worth of the env's ``max_episode_steps``, so every epoch finishes at least ``episodes_per_epoch``
-episodes; OmniSafe gets enough epochs for the budget if all episodes ran to the time limit, and
-the worker stops it after the first epoch that reaches the budget (so ``episodes_total`` may
-exceed ``episodes`` by up to one epoch's episodes).
+Presets (``baselines.omnisafe_cmdp``): ``"matched"`` trains OmniSafe's Gaussian actor on a Box
+action, reward without the collision term, 0/1 cost, cost limit 0.02, our MLP 64-32 and lr 1e-3;
+``"paper"`` is the authors' setting: the categorical actor of ``baselines.omnisafe_categorical`` on
+the env's Discrete action, full φ·w_T reward, cost 1000 per collision, cost limit 25,
+``steps_per_epoch`` 500 and OmniSafe's YAML defaults otherwise (their driver, ``szkLaszlo/PrefVec``
+branch ``safeRL_baseline``, ``safe_algo/safe_experiments.py``, ran 300,000 steps on GridWorld).
+
+Budget: we count episodes, OmniSafe counts steps. An epoch is ``steps_per_epoch`` steps:
+``episodes_per_epoch`` episodes' worth of the env's ``max_episode_steps`` under "matched", 500
+under "paper". OmniSafe resets the env at each epoch start, dropping the running episode, so every
+epoch finishes at least ``steps_per_epoch // max_episode_steps`` episodes; OmniSafe gets enough
+epochs for the budget if all episodes ran to the time limit, and the worker stops it after the
+first epoch that reaches the budget (so ``episodes_total`` may exceed ``episodes`` by up to one
+epoch's episodes).
 
 Records (all numeric, except ``omnisafe/log_dir``): ``epoch``, ``episodes_total``,
 ``env_steps_total``, ``episodes_this_epoch``; over the last 100 training episodes
 ``collision_rate``, ``success_rate``, ``episode_return_mean`` (full φ·w_T return) and
 ``episode_len_mean``; OmniSafe's own 50-episode moving averages ``omnisafe/EpRet``, ``omnisafe/EpCost``,
-``omnisafe/EpLen``; the deterministic policy's latest evaluation ``eval/collision_rate``,
-``eval/success_rate``, ``eval/episode_return_mean``, ``eval/num_episodes``, ``eval/at_episodes``
+``omnisafe/EpLen`` (in the preset's reward and cost); the deterministic policy's latest evaluation
+``eval/collision_rate``, ``eval/success_rate``, ``eval/episode_return_mean``, ``eval/num_episodes``, ``eval/at_episodes``
 (repeated between rounds, NaN / -1 before the first, as ``rllib_prefvec.harness.metrics_callback`` does);
 ``time_total_s``, ``worker_pid`` and ``done`` (True on the last record).
 """
@@ -39,13 +48,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
-from baselines.omnisafe_cmdp import DEFAULT_COST_LIMIT, OMNISAFE_ENV_IDS, resolve_env_entry
+from baselines.omnisafe_cmdp import (
+    DEFAULT_COST_LIMITS,
+    MATCHED,
+    OMNISAFE_ENV_IDS,
+    PAPER,
+    check_preset,
+    resolve_env_entry,
+)
 
 ALGORITHMS: dict[str, str] = {"cpo": "CPO", "p3o": "P3O"}
 WINDOW = 100
 # Evaluation episodes draw from their own seed stream, as RLlib's evaluation env runners do.
 EVAL_SEED_OFFSET = 10_000
 HIDDEN_SIZES = [64, 32]
+DEFAULT_EPISODES_PER_EPOCH = 20  # "matched"
+PAPER_STEPS_PER_EPOCH = 500
 LEARNING_RATE = 1e-3
 WORKER_LOG = "omnisafe_worker.log"
 
@@ -57,7 +75,7 @@ class OmniSafeRunSpec:
     """A validated run, as sent to the worker process (picklable); fields as in ``run_omnisafe``, plus:
 
     :param gym_id: gymnasium id of the env.
-    :param steps_per_epoch: OmniSafe's ``algo_cfgs.steps_per_epoch``.
+    :param steps_per_epoch: OmniSafe's ``algo_cfgs.steps_per_epoch`` (at least the env's time limit).
     :param epochs: the most epochs OmniSafe runs (enough for the budget at the time limit).
     """
 
@@ -75,6 +93,7 @@ class OmniSafeRunSpec:
     env_config: dict[str, Any] = field(default_factory=dict)
     custom_cfgs: dict[str, Any] = field(default_factory=dict)
     quiet: bool = True
+    preset: str = MATCHED
 
 
 def _deep_merge(base: Mapping[str, Any], update: Mapping[str, Any]) -> dict[str, Any]:
@@ -90,21 +109,27 @@ def _deep_merge(base: Mapping[str, Any], update: Mapping[str, Any]) -> dict[str,
 def omnisafe_custom_cfgs(spec: OmniSafeRunSpec) -> dict[str, Any]:
     """The ``custom_cfgs`` given to ``omnisafe.Agent`` for ``spec``.
 
-    The paper's MLP 64-32 for actor and critics, lr 1e-3 where the algorithm has one (CPO's actor
-    step is set by its trust region, so its actor lr stays None), a constant lr (the epoch count is
-    only an upper bound, so a linear decay would end at an arbitrary point), no TensorBoard.
+    "matched": the paper's MLP 64-32 for actor and critics, lr 1e-3 where the algorithm has one
+    (CPO's actor step is set by its trust region, so its actor lr stays None), a constant lr (the
+    epoch count is only an upper bound, so a linear decay would end at an arbitrary point).
+    "paper": the categorical actor and OmniSafe's YAML model settings, as the authors ran it.
+    Both: our seed, budget, cost limit, one CPU env, logs in ``output_dir``, no TensorBoard.
     """
-    actor: dict[str, Any] = {"hidden_sizes": list(HIDDEN_SIZES)}
-    if spec.algo != "cpo":
-        actor["lr"] = LEARNING_RATE
+    if spec.preset == PAPER:
+        model: dict[str, Any] = {"actor_type": "discrete"}
+    else:
+        actor: dict[str, Any] = {"hidden_sizes": list(HIDDEN_SIZES)}
+        if spec.algo != "cpo":
+            actor["lr"] = LEARNING_RATE
+        model = {"linear_lr_decay": False, "actor": actor,
+                 "critic": {"hidden_sizes": list(HIDDEN_SIZES), "lr": LEARNING_RATE}}
     ours = {
         "seed": spec.seed,
         "train_cfgs": {"device": "cpu", "torch_threads": spec.threads, "vector_env_nums": 1, "parallel": 1,
                        "total_steps": spec.steps_per_epoch * spec.epochs},
         "algo_cfgs": {"steps_per_epoch": spec.steps_per_epoch, "cost_limit": float(spec.cost_limit)},
         "logger_cfgs": {"log_dir": spec.output_dir, "use_tensorboard": False, "use_wandb": False},
-        "model_cfgs": {"linear_lr_decay": False, "actor": actor,
-                       "critic": {"hidden_sizes": list(HIDDEN_SIZES), "lr": LEARNING_RATE}},
+        "model_cfgs": model,
     }
     return _deep_merge(ours, spec.custom_cfgs)
 
@@ -137,44 +162,62 @@ def _positive_int(name: str, value: Any) -> int:
     return value
 
 
+def _steps_per_epoch(preset: str, entry: Any, episodes_per_epoch: int | None, custom: Mapping[str, Any]) -> int:
+    """OmniSafe's steps per epoch: episodes' worth of the time limit ("matched") or the authors' 500 ("paper")."""
+    if preset == MATCHED:
+        return _positive_int("episodes_per_epoch", DEFAULT_EPISODES_PER_EPOCH if episodes_per_epoch is None
+                             else episodes_per_epoch) * entry.max_episode_steps
+    if episodes_per_epoch is not None:
+        raise ValueError("the paper preset sets steps_per_epoch=500, not episodes_per_epoch; change it with "
+                         "custom_cfgs={'algo_cfgs': {'steps_per_epoch': ...}}")
+    steps = _positive_int("algo_cfgs.steps_per_epoch",
+                          custom.get("algo_cfgs", {}).get("steps_per_epoch", PAPER_STEPS_PER_EPOCH))
+    if steps < entry.max_episode_steps:  # an epoch would finish no episode: the budget would never be reached
+        raise ValueError(f"steps_per_epoch must be at least the env's time limit, {entry.max_episode_steps}; "
+                         f"got {steps}")
+    return steps
+
+
 def make_run_spec(algo: str, env_name: str, episodes: int, seed: int, output_dir: str, threads: int = 1, *,
                   eval_interval: int | None = None, eval_episodes: int | None = None,
-                  episodes_per_epoch: int = 20, cost_limit: float = DEFAULT_COST_LIMIT,
+                  episodes_per_epoch: int | None = None, cost_limit: float | None = None,
                   env_config: Mapping[str, Any] | None = None, custom_cfgs: Mapping[str, Any] | None = None,
-                  quiet: bool = True) -> OmniSafeRunSpec:
+                  quiet: bool = True, preset: str = MATCHED) -> OmniSafeRunSpec:
     """Validate ``run_omnisafe``'s arguments (same meaning) into a spec; raises ValueError/KeyError."""
     if not isinstance(algo, str) or algo.lower() not in ALGORITHMS:
         raise ValueError(f"unknown algo {algo!r}; choose one of: {', '.join(ALGORITHMS)}")
     algo = algo.lower()
+    preset = check_preset(preset)
     entry = resolve_env_entry(env_name)
     _positive_int("episodes", episodes)
     _positive_int("threads", threads)
-    _positive_int("episodes_per_epoch", episodes_per_epoch)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer; got {seed!r}")
-    if not isinstance(cost_limit, (int, float)) or not math.isfinite(cost_limit) or cost_limit < 0:
+    cost_limit = DEFAULT_COST_LIMITS[preset] if cost_limit is None else cost_limit
+    if isinstance(cost_limit, bool) or not isinstance(cost_limit, (int, float)) or not math.isfinite(cost_limit) \
+            or cost_limit < 0:
         raise ValueError(f"cost_limit must be a finite number >= 0; got {cost_limit!r}")
     eval_interval = _positive_int("eval_interval", eval_interval if eval_interval is not None
                                   else min(entry.eval_interval_episodes, episodes))
     eval_episodes = _positive_int("eval_episodes", eval_episodes if eval_episodes is not None else entry.eval_episodes)
     custom = copy.deepcopy(dict(custom_cfgs or {}))
     _check_cfg_keys(custom, _default_cfgs(algo))
-    steps_per_epoch = episodes_per_epoch * entry.max_episode_steps
+    steps_per_epoch = _steps_per_epoch(preset, entry, episodes_per_epoch, custom)
     return OmniSafeRunSpec(
         algo=algo, gym_id=entry.gym_id, episodes=episodes, seed=seed,
         output_dir=str(Path(output_dir).expanduser().resolve()), threads=threads,
-        steps_per_epoch=steps_per_epoch, epochs=math.ceil(episodes / episodes_per_epoch),
+        steps_per_epoch=steps_per_epoch, epochs=math.ceil(episodes / (steps_per_epoch // entry.max_episode_steps)),
         eval_interval=eval_interval, eval_episodes=eval_episodes, cost_limit=float(cost_limit),
-        env_config=dict(env_config or {}), custom_cfgs=custom, quiet=quiet,
+        env_config=dict(env_config or {}), custom_cfgs=custom, quiet=quiet, preset=preset,
     )
 
 
 def run_omnisafe(algo: str, env_name: str, episodes: int, seed: int, output_dir: str, threads: int = 1, *,
                  eval_interval: int | None = None, eval_episodes: int | None = None,
-                 episodes_per_epoch: int = 20, cost_limit: float = DEFAULT_COST_LIMIT,
+                 episodes_per_epoch: int | None = None, cost_limit: float | None = None,
                  env_config: Mapping[str, Any] | None = None, custom_cfgs: Mapping[str, Any] | None = None,
                  on_record: Callable[[Record], None] | None = None, quiet: bool = True,
-                 poll_interval_s: float = 1.0) -> list[Record]:
+                 poll_interval_s: float = 1.0, preset: str = MATCHED) -> list[Record]:
     """Train OmniSafe ``algo`` on ``env_name`` for ``episodes`` episodes in a worker process.
 
     :param algo: ``"cpo"`` or ``"p3o"``.
@@ -186,8 +229,11 @@ def run_omnisafe(algo: str, env_name: str, episodes: int, seed: int, output_dir:
     :param eval_interval: evaluate the deterministic policy every this many training episodes
         (and at the first and last epoch); default the env's, capped at ``episodes``.
     :param eval_episodes: episodes per evaluation round; default the env's.
-    :param episodes_per_epoch: an epoch is this many episodes' worth of the env's time limit in steps.
-    :param cost_limit: OmniSafe's cost limit, in expected collisions per episode (0.02: <= 2%).
+    :param episodes_per_epoch: "matched" only: an epoch is this many episodes' worth of the env's
+        time limit in steps (default 20). "paper" epochs are 500 steps (or custom_cfgs'
+        ``algo_cfgs.steps_per_epoch``, at least the time limit).
+    :param cost_limit: OmniSafe's cost limit, in expected cost per episode; default the preset's:
+        0.02 collisions ("matched", <= 2% of episodes) or 25 ("paper", 1000 per collision: ~2.5%).
     :param env_config: keyword arguments of the training env (the evaluation env adds the
         registry's evaluation config, e.g. ``backend="traci"`` for Merge).
     :param custom_cfgs: more OmniSafe ``custom_cfgs``, merged over ours (keys checked up front).
@@ -195,12 +241,14 @@ def run_omnisafe(algo: str, env_name: str, episodes: int, seed: int, output_dir:
     :param quiet: write the worker's stdout/stderr (OmniSafe's tables, progress bars) to
         ``output_dir/omnisafe_worker.log`` instead of this process's.
     :param poll_interval_s: how often to check that the worker is still alive while waiting.
+    :param preset: ``"matched"`` or ``"paper"`` (module docstring).
     :return: all records, oldest first.
     :raises RuntimeError: if the worker fails; its traceback and log tail are in the message.
     """
     spec = make_run_spec(algo, env_name, episodes, seed, output_dir, threads, eval_interval=eval_interval,
                          eval_episodes=eval_episodes, episodes_per_epoch=episodes_per_epoch,
-                         cost_limit=cost_limit, env_config=env_config, custom_cfgs=custom_cfgs, quiet=quiet)
+                         cost_limit=cost_limit, env_config=env_config, custom_cfgs=custom_cfgs, quiet=quiet,
+                         preset=preset)
     Path(spec.output_dir).mkdir(parents=True, exist_ok=True)
     context = mp.get_context("spawn")
     messages = context.Queue()
@@ -266,12 +314,18 @@ def _worker_main(spec: OmniSafeRunSpec, messages: Any) -> None:
         torch.set_num_threads(spec.threads)
         from baselines import omnisafe_cmdp
 
-        omnisafe_cmdp.set_process_env_config(spec.gym_id, spec.env_config)
+        omnisafe_cmdp.set_process_env_config(spec.gym_id, spec.env_config, spec.preset)
         omnisafe_cmdp.register_omnisafe_envs()
+        if spec.preset == PAPER:
+            from baselines import omnisafe_categorical
+
+            omnisafe_categorical.install()  # OmniSafe's classes for a Discrete action, in this process only
         import omnisafe
 
         agent = omnisafe.Agent(ALGORITHMS[spec.algo], OMNISAFE_ENV_IDS[spec.gym_id],
                                custom_cfgs=omnisafe_custom_cfgs(spec))
+        if spec.preset == PAPER:
+            omnisafe_categorical.register_log_keys(agent.agent)
         _train(agent, spec, messages)
         messages.put(("done", None))
         code = 0
@@ -354,14 +408,15 @@ class _EpochReporter:
             raise _BudgetReached
 
     def evaluate(self) -> dict[str, float]:
-        """Run the deterministic policy (the Gaussian's mean) for ``eval_episodes`` episodes."""
+        """Run the deterministic policy (Gaussian mean, or categorical argmax) for ``eval_episodes`` episodes."""
         import torch
 
         from baselines.omnisafe_cmdp import ConstrainedEnv
 
         if self.eval_env is None:
             entry = resolve_env_entry(self.spec.gym_id)
-            self.eval_env = ConstrainedEnv(entry.gym_id, {**self.spec.env_config, **dict(entry.evaluation_env_config)})
+            self.eval_env = ConstrainedEnv(entry.gym_id, {**self.spec.env_config, **dict(entry.evaluation_env_config)},
+                                           self.spec.preset)
             self.eval_env.seed(self.spec.seed + EVAL_SEED_OFFSET)
         normalize = self._frozen_obs_normalizer()
         actor = self.algo._actor_critic.actor

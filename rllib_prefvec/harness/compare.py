@@ -108,6 +108,7 @@ def _run_omnisafe_trial(config: dict[str, Any], trial_dir: str) -> None:
     run(config["algo"], config["env"], config["episodes"], config["seed"], os.path.join(trial_dir, "omnisafe"),
         threads=1, eval_interval=config["eval_interval_episodes"], eval_episodes=config["eval_episodes"],
         env_config={"time_limit": config.get("time_limit", "terminal"), **(config.get("env_options") or {})},
+        preset=config.get("baselines", "matched"),
         on_record=lambda record: tune.report(omnisafe_metrics(record)))
 
 
