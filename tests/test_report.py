@@ -15,7 +15,9 @@ def write_trial(experiment, algo, seed, at_episodes, success, collision, tasks=N
     trial.mkdir(parents=True)
     (trial / "params.json").write_text(json.dumps({"env": "gridworld", "algo": algo, "seed": seed}))
     columns = {"episodes_total": at_episodes, "eval/at_episodes": at_episodes, "eval/success_rate": success,
-               "eval/collision_rate": collision, "time_total_s": [60.0 * (i + 1) for i in range(len(at_episodes))]}
+               "eval/collision_rate": collision, "time_total_s": [60.0 * (i + 1) for i in range(len(at_episodes))],
+               # the training episodes' rates: half the evaluation's, so the two columns cannot be swapped
+               "success_rate": [value / 2 for value in success], "collision_rate": [value / 2 for value in collision]}
     if tasks is not None:
         columns["curriculum/task"] = tasks
         columns["curriculum/w/collision"] = [[0.0, -50.0, -1000.0][t] for t in tasks]
@@ -47,6 +49,8 @@ def test_the_table_holds_the_hand_computed_numbers(experiment):
     # seed 0 first meets both thresholds at 200 episodes, seed 1 at 300
     assert table.loc["prefvec_d", "episodes to success ≥ 90% & collisions ≤ 2%"] == "250 ± 50"
     assert table.loc["prefvec_d", "wall time per run"] == "3.0 min"
+    assert table.loc["prefvec_d", "final training success"] == "0.475 ± 0.025"  # finals 0.45 and 0.5
+    assert table.loc["dqn", "final training collisions"] == "0.000 ± 0.000"
 
 
 def test_curricula_are_one_panel_per_algorithm_with_each_seeds_moving_weight_and_switches(experiment):

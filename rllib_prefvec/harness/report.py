@@ -16,7 +16,8 @@ from rllib_prefvec.harness.results import episodes_to_threshold, evaluation_roun
 from rllib_prefvec.harness.registry import algorithm_label
 
 TABLE_COLUMNS = ("algorithm", "seeds", "final eval success", "final eval collisions", "best eval success",
-                 "best eval collisions", "episodes to success ≥ 90% & collisions ≤ 2%", "wall time per run")
+                 "best eval collisions", "episodes to success ≥ 90% & collisions ≤ 2%",
+                 "final training success", "final training collisions", "wall time per run")
 CURVE_POINTS = 100
 
 
@@ -68,6 +69,10 @@ def summary_table(trials: list[Trial]) -> pd.DataFrame:
         if 0 < never < len(group):
             to_threshold += f" ({never} of {len(group)} never)"
         wall = [float(t.progress["time_total_s"].iloc[-1]) for t in group if "time_total_s" in t.progress]
+        # The training episodes' own rates (the last 100 episodes of the exploring policy; for CPO and
+        # P3O the stochastic policy, which is what the paper plotted for them), beside the greedy ones.
+        training = {key: [float(t.progress[key].iloc[-1]) if key in t.progress else np.nan for t in group]
+                    for key in ("success_rate", "collision_rate")}
         rows.append({
             "env": env,
             "algorithm": algo,
@@ -77,6 +82,8 @@ def summary_table(trials: list[Trial]) -> pd.DataFrame:
             "best eval success": mean_std(best_success),
             "best eval collisions": mean_std(best_collision),
             "episodes to success ≥ 90% & collisions ≤ 2%": to_threshold,
+            "final training success": mean_std(training["success_rate"]),
+            "final training collisions": mean_std(training["collision_rate"]),
             "wall time per run": f"{np.mean(wall) / 60:.1f} min" if wall else "n/a",
         })
     return pd.DataFrame(rows)
