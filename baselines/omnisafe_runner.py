@@ -64,6 +64,10 @@ EVAL_SEED_OFFSET = 10_000
 HIDDEN_SIZES = [64, 32]
 DEFAULT_EPISODES_PER_EPOCH = 20  # "matched"
 PAPER_STEPS_PER_EPOCH = 500
+# "paper": the authors' step budgets (safe_algo/safe_experiments.py: total_steps 300,000 on the grid,
+# 1,150,000 otherwise, i.e. Intersection; they ran no OmniSafe baseline on Merge). A run ends at its
+# episode budget or there, whichever comes first.
+PAPER_TOTAL_STEPS: dict[str, int] = {"gridworld": 300_000, "intersection": 1_150_000}
 LEARNING_RATE = 1e-3
 WORKER_LOG = "omnisafe_worker.log"
 
@@ -203,10 +207,13 @@ def make_run_spec(algo: str, env_name: str, episodes: int, seed: int, output_dir
     custom = copy.deepcopy(dict(custom_cfgs or {}))
     _check_cfg_keys(custom, _default_cfgs(algo))
     steps_per_epoch = _steps_per_epoch(preset, entry, episodes_per_epoch, custom)
+    epochs = math.ceil(episodes / (steps_per_epoch // entry.max_episode_steps))
+    if preset == PAPER and entry.name in PAPER_TOTAL_STEPS:
+        epochs = min(epochs, math.ceil(PAPER_TOTAL_STEPS[entry.name] / steps_per_epoch))
     return OmniSafeRunSpec(
         algo=algo, gym_id=entry.gym_id, episodes=episodes, seed=seed,
         output_dir=str(Path(output_dir).expanduser().resolve()), threads=threads,
-        steps_per_epoch=steps_per_epoch, epochs=math.ceil(episodes / (steps_per_epoch // entry.max_episode_steps)),
+        steps_per_epoch=steps_per_epoch, epochs=epochs,
         eval_interval=eval_interval, eval_episodes=eval_episodes, cost_limit=float(cost_limit),
         env_config=dict(env_config or {}), custom_cfgs=custom, quiet=quiet, preset=preset,
     )

@@ -259,3 +259,20 @@ def test_real_omnisafe_run_on_gridworld(algo, tmp_path):
 def test_worker_failure_reaches_the_caller(tmp_path):
     with pytest.raises(RuntimeError, match="no_such_argument"):
         run_omnisafe("p3o", "gridworld", 10, 0, str(tmp_path), env_config={"no_such_argument": 1})
+
+
+def test_the_paper_preset_stops_at_the_authors_step_budget_or_the_episode_budget_whichever_is_first(tmp_path):
+    # safe_experiments.py: 300,000 steps on the grid in epochs of 500 steps: 600 epochs.
+    assert make_run_spec("CPO", "gridworld", 20_000, 0, str(tmp_path), preset="paper").epochs == 600
+    # 100 episodes: an epoch of 500 steps finishes at least 500 // 20 = 25 of them, so 4 epochs suffice.
+    assert make_run_spec("CPO", "gridworld", 100, 0, str(tmp_path), preset="paper").epochs == 4
+    # Merge has no published OmniSafe run: its episode budget alone (500 // 250 = 2 episodes per epoch).
+    assert make_run_spec("CPO", "merge", 100, 0, str(tmp_path), preset="paper").epochs == 50
+    assert make_run_spec("CPO", "gridworld", 20_000, 0, str(tmp_path)).epochs == 1000  # "matched": 20 per epoch
+
+
+def test_an_omnisafe_run_that_ended_is_finished_even_short_of_its_episode_budget():
+    from rllib_prefvec.harness.compare import omnisafe_metrics
+
+    assert omnisafe_metrics({"episodes_total": 10, "done": True})["omnisafe"]["finished"] is True
+    assert omnisafe_metrics({"episodes_total": 10})["omnisafe"]["finished"] is False

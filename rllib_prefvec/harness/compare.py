@@ -98,6 +98,8 @@ def omnisafe_metrics(record: dict[str, Any]) -> dict[str, Any]:
     metrics["eval"] = {key: record.get(f"eval/{key}", float("nan")) for key in EVAL_KEYS}
     metrics["omnisafe"] = {key.removeprefix("omnisafe/"): value for key, value in record.items()
                            if key.startswith("omnisafe/") and key != "omnisafe/log_dir"}
+    # OmniSafe's run may end before the episode budget (the "paper" preset's step budget): finished all the same.
+    metrics["omnisafe"]["finished"] = bool(record.get("done", False))
     return metrics
 
 
@@ -358,7 +360,8 @@ def run_comparison(
             target = result.config.get("stop_at_episodes", result.config["episodes"])
             if result.error is not None:
                 errors[label] = str(result.error)
-            elif (result.metrics or {}).get("episodes_total", 0) < target:
+            elif (result.metrics or {}).get("episodes_total", 0) < target and not (
+                    (result.metrics or {}).get("omnisafe", {}).get("finished")):
                 unfinished.append(label)
         return ComparisonOutcome(str(experiment_path), trial_paths, errors, sorted(unfinished))
     finally:
