@@ -38,7 +38,7 @@ def only_trial_dir(storage: Path) -> Path:
 def test_console_script_trains_dqn_and_writes_results_and_a_checkpoint(tmp_path):
     prefvec = Path(sys.executable).parent / "prefvec"
     completed = subprocess.run(
-        [str(prefvec), "train", "--env", "gridworld", "--algo", "dqn", "--episodes", "200", "--seed", "3",
+        [str(prefvec), "train", "--env", "gridworld", "--algo", "dqn", "--episodes", "500", "--seed", "3",
          "--storage", str(tmp_path), "--eval-interval", "100", "--eval-episodes", "10"],
         capture_output=True, text=True, timeout=400,
     )
@@ -50,8 +50,8 @@ def test_console_script_trains_dqn_and_writes_results_and_a_checkpoint(tmp_path)
         rows = list(csv.DictReader(handle))
     assert set(COMMON_KEYS) <= set(rows[0])
     last = rows[-1]
-    assert int(last["episodes_total"]) >= 200
-    assert all(int(a["episodes_total"]) < 200 for a in rows[:-1])  # stopped at the first iteration past it
+    assert int(last["episodes_total"]) >= 500
+    assert all(int(a["episodes_total"]) < 500 for a in rows[:-1])  # stopped at the first iteration past it
     # GridWorld's return under w_T is -1000 for a collision, 1 for the goal, 0 otherwise: the mean
     # return and the outcome rates, counted apart over the same episodes, must agree.
     for row in rows:
