@@ -1,5 +1,6 @@
 """The exact highway-env speed-ups against stock highway-env: the same simulation, bit for bit."""
 
+import itertools
 import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
 
@@ -9,12 +10,16 @@ from highway_env.envs.common.observation import KinematicObservation
 from highway_env.road.lane import CircularLane, SineLane, StraightLane
 from highway_env.road.regulation import RegulatedRoad
 from highway_env.road.road import Road, RoadNetwork
+from highway_env.vehicle.behavior import IDMVehicle
+from highway_env.vehicle.controller import ControlledVehicle
 
 from rllib_prefvec.envs.highway_speedups import (
+    FastIDMVehicle,
     FastIntersectionEnv,
     FastKinematicObservation,
     FastRegulatedRoad,
     FastRoadNetwork,
+    clip_scalars_like_numpy,
 )
 from rllib_prefvec.envs.intersection import IntersectionEnv
 
@@ -45,6 +50,9 @@ def test_the_fast_env_runs_on_the_fast_parts_and_the_stock_env_does_not():
     assert type(fast.highway_env) is FastIntersectionEnv
     assert type(fast.highway_env.road) is FastRegulatedRoad and type(fast.highway_env.road.network) is FastRoadNetwork
     assert type(fast.highway_env.observation_type) is FastKinematicObservation
+    others = [v for v in fast.highway_env.road.vehicles if v is not fast.highway_env.vehicle]
+    assert others and all(type(v) is FastIDMVehicle for v in others)
+    assert all(type(v) is IDMVehicle for v in stock.highway_env.road.vehicles if v is not stock.highway_env.vehicle)
     assert type(stock.highway_env.road) is RegulatedRoad and type(stock.highway_env.road.network) is RoadNetwork
     assert type(stock.highway_env.observation_type) is KinematicObservation
 
@@ -164,6 +172,29 @@ def test_neighbours_match_stock_for_vehicles_anywhere_and_at_the_corners_of_each
     finally:
         for vehicle, position in zip(road.vehicles, saved):
             vehicle.position = position
+
+
+def test_the_scalar_clip_returns_numpys_value_and_type_for_every_special_value():
+    floats = [np.nan, -0.0, 0.0, 1.0, -1.0, np.inf, -np.inf, 0.5, 2.0, 1e-300, -1e-300]
+    kinds = (float, np.float64)
+    for x, low, high in itertools.product(floats, repeat=3):
+        for kind in kinds:
+            expected, got = np.clip(kind(x), low, high), clip_scalars_like_numpy(kind(x), low, high)
+            assert type(got) is type(expected)
+            assert got.tobytes() == expected.tobytes() or (np.isnan(got) and np.isnan(expected)), (x, low, high)
+    for x, low, high in itertools.product([-3, 0, 2, 5], repeat=3):
+        for kind in (int, np.int64):
+            expected, got = np.clip(kind(x), low, high), clip_scalars_like_numpy(kind(x), low, high)
+            assert type(got) is type(expected) and got == expected
+    array = np.array([-2.0, 0.5, 3.0])  # anything else is numpy's own clip
+    np.testing.assert_array_equal(clip_scalars_like_numpy(array, -1, 1), np.clip(array, -1, 1))
+
+
+def test_the_fast_idm_vehicle_runs_highway_envs_own_functions():
+    for name, owner in (("act", IDMVehicle), ("acceleration", IDMVehicle), ("steering_control", ControlledVehicle)):
+        fast, stock = getattr(FastIDMVehicle, name), getattr(owner, name)
+        assert fast is not stock and fast.__code__ is stock.__code__  # the same code, not a copy
+        assert fast.__globals__["np"].clip is clip_scalars_like_numpy and stock.__globals__["np"] is np
 
 
 def test_kinematic_observation_matches_pandas_for_each_setting(scene):
