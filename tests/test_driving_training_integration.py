@@ -27,10 +27,11 @@ def two_cpu_ray_with_sumo_cache(tmp_path_factory):
         os.environ["PREFVEC_SUMO_CACHE"] = previous
 
 
-# Two remote env runners for PrefVeC_D on each env (each costs a worker start); DQN samples in the trial.
+# Two remote env runners on Merge, where each must hold its own libsumo (each runner costs a worker
+# start); the other cases sample in the trial's process.
 @pytest.mark.parametrize("env, algo, num_env_runners", [
     ("intersection", "dqn", 0),
-    ("intersection", "prefvec_d", 2),
+    ("intersection", "prefvec_d", 0),
     ("merge", "dqn", 0),
     ("merge", "prefvec_d", 2),
     # The training env holds libsumo in the trial's process; evaluation there must use traci.

@@ -90,15 +90,17 @@ def test_a_crashing_env_fails_the_trial_with_its_error(two_cpu_ray, tmp_path, ca
     assert elapsed < 120, f"the failure took {elapsed:.0f}s to surface"
 
 
-@pytest.mark.parametrize("algo", ["ppo", "sac"])
-def test_rllib_baselines_train_with_two_env_runners_on_a_two_cpu_ray(two_cpu_ray, tmp_path, capsys, algo):
+# PPO samples on two remote runners (what an on-policy batch must gather); SAC in the trial's process.
+@pytest.mark.parametrize("algo, num_env_runners", [("ppo", 2), ("sac", 0)])
+def test_rllib_baselines_train_on_a_two_cpu_ray(two_cpu_ray, tmp_path, capsys, algo, num_env_runners):
     started = time.monotonic()
-    code = main(["train", "--env", "gridworld", "--algo", algo, "--episodes", "60", "--num-env-runners", "2",
-                 "--storage", str(tmp_path), "--eval-episodes", "5"])
+    code = main(["train", "--env", "gridworld", "--algo", algo, "--episodes", "60",
+                 "--num-env-runners", str(num_env_runners), "--storage", str(tmp_path), "--eval-episodes", "5"])
     assert code == EXIT_OK, capsys.readouterr().err[-3000:]
     assert time.monotonic() - started < 300  # a trial asking for 3 CPUs would never start
     trial = only_trial_dir(tmp_path)
     params = json.loads((trial / "params.json").read_text())
-    assert params["num_env_runners"] == 2 and params["num_cpus_per_env_runner"] == 0.5
+    assert params["num_env_runners"] == num_env_runners
+    assert params["num_cpus_per_env_runner"] == (0.5 if num_env_runners == 2 else 1.0)
     results = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
     assert results[-1]["episodes_total"] >= 60 and results[-1]["eval"]["num_episodes"] == 5
