@@ -16,7 +16,7 @@ How to run (the paper's budget is 20,000 episodes, 3 seeds):
 
 Results to expect: not measured with the defaults of 2026-12-15 (the published code's settings,
 terminal time limit). With the earlier defaults (2026-12-13, 3,000 episodes, 3 seeds, 2.4 min a
-run; docs/results-gridworld.md, history): final evaluation success 0.10 +- 0.07 and collisions
+run; docs/results-gridworld.md, "All nine algorithms"): final evaluation success 0.10 +- 0.07 and collisions
 0.00 -- it stood still.
 """
 
