@@ -12,7 +12,9 @@ REPOSITORY = Path(__file__).resolve().parents[1]
 TUNED_EXAMPLES = REPOSITORY / "tuned_examples"
 PAPER_BUDGET_EPISODES = {"gridworld": 20_000, "intersection": 90_000, "merge": 300_000}
 EXPECTED = {f"{env}_{algo}" for env in ("intersection", "merge") for algo in ("prefvec_d", "prefvec_s", "dqn")} | {
-    f"gridworld_{algo}" for algo in ("prefvec_d", "prefvec_s", "fastrl", "dqn")}
+    f"gridworld_{algo}" for algo in ("prefvec_d", "prefvec_s", "fastrl", "dqn", "ppo", "sac", "cpo", "p3o")}
+# The baselines' examples run the `paper` preset unless told --baselines matched.
+PRESET_EXAMPLES = {f"gridworld_{algo}" for algo in ("ppo", "sac", "cpo", "p3o")}
 
 
 def tuned_example_call(path: Path) -> dict:
@@ -34,6 +36,10 @@ def test_example_names_its_env_and_algorithm_at_the_paper_budget(name):
     assert ast.literal_eval(call["default_episodes"]) == PAPER_BUDGET_EPISODES[env]
     assert "How to run" in call["docstring"] and "Results to expect" in call["docstring"]
     assert "RESULTS_" not in call["docstring"]
+    if name in PRESET_EXAMPLES:
+        assert ast.literal_eval(call["baselines"]) == "paper" and "--baselines paper|matched" in call["docstring"]
+    else:
+        assert "baselines" not in call
 
 
 DOC_REFERENCE = re.compile(r"docs/[\w-]+\.md")
@@ -104,3 +110,10 @@ def test_tuned_example_main_passes_its_defaults_and_flags_to_run_training(monkey
     assert harness.tuned_example_main(env="merge", algo="dqn", default_episodes=300_000, description="x") == 1
     assert calls[1] == {"env": "merge", "algo": "dqn", "episodes": 50, "seed": 2, "num_env_runners": 2,
                         "storage": "/tmp/s", "address": "10.0.0.1:6379"}
+    # A baseline's example passes its preset, and --baselines changes it.
+    monkeypatch.setattr("sys.argv", ["gridworld_ppo.py", "--baselines", "matched"])
+    harness.tuned_example_main(env="gridworld", algo="ppo", default_episodes=20_000, description="x", baselines="paper")
+    assert calls[2]["baselines"] == "matched" and calls[2]["algo"] == "ppo"
+    monkeypatch.setattr("sys.argv", ["gridworld_ppo.py"])
+    harness.tuned_example_main(env="gridworld", algo="ppo", default_episodes=20_000, description="x", baselines="paper")
+    assert calls[3]["baselines"] == "paper"

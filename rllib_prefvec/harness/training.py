@@ -260,9 +260,16 @@ class ProgressPrinter(tune.Callback):
         print(f"[{trial}] FAILED (details below; trial folder {trial.local_path})", flush=True)
 
 
-def tuned_example_main(*, env: str, algo: str, default_episodes: int, description: str) -> int:
-    """Command line of the scripts in ``tuned_examples/``: one ``run_training`` with their defaults."""
+def tuned_example_main(*, env: str, algo: str, default_episodes: int, description: str,
+                       baselines: str | None = None) -> int:
+    """Command line of the scripts in ``tuned_examples/``: one trial with their defaults.
+
+    ``baselines`` (a baseline's examples): the default of a ``--baselines paper|matched`` flag. An
+    OmniSafe algorithm runs as a one-trial comparison (it is not an RLlib trainable).
+    """
     import argparse
+
+    from rllib_prefvec.harness.registry import BASELINE_PRESETS
 
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--episodes", type=int, default=default_episodes, help=f"budget (default {default_episodes})")
@@ -270,8 +277,19 @@ def tuned_example_main(*, env: str, algo: str, default_episodes: int, descriptio
     parser.add_argument("--num-env-runners", type=int, default=0)
     parser.add_argument("--storage", default="prefvec_results")
     parser.add_argument("--address", default=None)
+    if baselines is not None:
+        parser.add_argument("--baselines", choices=BASELINE_PRESETS, default=baselines,
+                            help=f"paper: as the paper's authors ran it; matched: PrefVeC's settings (default {baselines})")
     args = parser.parse_args()
+    preset = {"baselines": args.baselines} if baselines is not None else {}
+    if get_algorithm(algo).kind == "omnisafe":
+        from rllib_prefvec.harness.compare import run_comparison
+
+        outcome = run_comparison(env=env, algos=[algo], seeds=[args.seed], episodes=args.episodes,
+                                 storage=args.storage, address=args.address, **preset)
+        print(f"results: {outcome.experiment_path}")
+        return 1 if outcome.errors else 0
     outcome = run_training(env=env, algo=algo, episodes=args.episodes, seed=args.seed,
-                           num_env_runners=args.num_env_runners, storage=args.storage, address=args.address)
+                           num_env_runners=args.num_env_runners, storage=args.storage, address=args.address, **preset)
     print(f"results: {outcome.trial_path}")
     return 1 if outcome.error else 0
