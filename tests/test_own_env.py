@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from rllib_prefvec.envs.user_envs import USER_NAMESPACE, check_env_contract, contract_problems, resolve_env_id
-from rllib_prefvec.examples.ledge import BACK, FORWARD, LEFT, STAY, LedgeEnv
+from rllib_prefvec.examples.ledge import BACK, FORWARD, LEFT, RIGHT, STAY, LedgeEnv
 from rllib_prefvec.harness.cli import EXIT_BAD_INPUT, EXIT_OK, main
 from rllib_prefvec.harness.registry import get_env
 
@@ -35,20 +35,35 @@ class NoFlagsEnv(LedgeEnv):
 
 
 def test_the_ledge_follows_its_rules():
-    env = LedgeEnv(length=3)
+    env = LedgeEnv(length=6)
+    assert [env.gap_lane(cell) for cell in range(7)] == [None, 1, None, 0, None, 1, None]
     observation, info = env.reset(seed=0)
-    assert observation.shape == (4,) and observation.sum() == 1.0 and not info["phi"].any()
-    env.cell = 0
-    assert env.step(BACK)[0].argmax() == 0  # the wall
-    for _ in range(2):
-        _, reward, terminated, _, info = env.step(FORWARD)
+    assert observation.shape == (9,) and observation.sum() == 2.0 and not info["phi"].any()
+    assert env.gap_lane(env.cell) != env.lane  # never starts over a gap
+
+    def place(cell, lane):
+        env.reset(seed=0)
+        env.cell, env.lane = cell, lane
+
+    place(0, 0)
+    assert env.step(BACK)[0][:7].argmax() == 0  # the wall
+    # The way from cell 0, lane 0: forward, forward, right, forward, forward, left, forward, forward.
+    for action in (FORWARD, FORWARD, RIGHT, FORWARD, FORWARD, LEFT, FORWARD):
+        _, reward, terminated, _, info = env.step(action)
         assert (reward, terminated, info["phi"].tolist()) == (0.0, False, [0.0, 0.0])
+    assert (env.cell, env.lane) == (5, 0)
     _, reward, terminated, _, info = env.step(FORWARD)
     assert (reward, terminated, info["is_success"], info["phi"].tolist()) == (1.0, True, True, [0.0, 1.0])
-    env.reset(seed=1)
-    _, reward, terminated, _, info = env.step(LEFT)
-    assert (reward, terminated, info["is_collision"]) == (-1000.0, True, True)
-    env.reset(seed=2)
+    for cell, lane, action in [(0, 1, FORWARD),   # into cell 1's gap
+                               (2, 0, FORWARD),   # into cell 3's gap
+                               (1, 0, RIGHT),     # sideways into cell 1's gap
+                               (2, 0, LEFT),      # off the ledge
+                               (2, 1, RIGHT),     # off the other side
+                               (4, 0, BACK)]:     # back into cell 3's gap
+        place(cell, lane)
+        _, reward, terminated, _, info = env.step(action)
+        assert (reward, terminated, info["is_collision"]) == (-1000.0, True, True), (cell, lane, action)
+    place(2, 1)
     for step in range(LedgeEnv.max_episode_steps):
         _, _, terminated, truncated, info = env.step(STAY)
     assert terminated and not truncated and not info["is_success"] and not info["is_collision"]
@@ -104,39 +119,62 @@ def two_cpu_ray():
     ray.shutdown()
 
 
-# Learning starts after 256 stored transitions instead of the paper's 1,280, so that each of
-# PrefVeC_D's six tasks trains within its 100 episodes.
+# Learning starts after 256 stored transitions instead of the paper's 1,280, for both algorithms,
+# so that each of PrefVeC_D's six tasks trains within its 133 episodes.
 WARM_UP = {"num_steps_sampled_before_learning_starts": 256}
+BUDGET = 800
+
+
+def greedy_outcomes(act, episodes: int = 50) -> tuple[int, int]:
+    """(successes, falls) of ``act(observation) -> action`` over ``episodes`` seeded ledge episodes."""
+    env, successes, collisions = LedgeEnv(), 0, 0
+    for episode in range(episodes):
+        observation, _ = env.reset(seed=1000 + episode)
+        while True:
+            observation, _, terminated, truncated, info = env.step(act(observation))
+            if terminated or truncated:
+                successes += info["is_success"]
+                collisions += info["is_collision"]
+                break
+    return successes, collisions
+
+
+def train_to_budget(algo) -> None:
+    while algo.train()["env_runners"]["num_episodes_lifetime"] < BUDGET:
+        pass
 
 
 @pytest.mark.integration
-def test_prefvec_d_solves_the_ledge_from_python(two_cpu_ray):
+def test_prefvec_d_solves_the_ledge_from_python_and_rllib_dqn_does_not(two_cpu_ray):
     import torch
 
     from rllib_prefvec import PrefVeCConfig
     from rllib_prefvec.envs.tune_registration import register_tune_env
+    from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
 
     config = (PrefVeCConfig().environment(register_tune_env(LEDGE))
-              .curriculum(mode="dynamic", budget_episodes=600).training(**WARM_UP)
+              .curriculum(mode="dynamic", budget_episodes=BUDGET).training(**WARM_UP)
               .evaluation(evaluation_interval=None).debugging(seed=0))
     algo = config.build_algo()
     try:
-        while algo.train()["env_runners"]["num_episodes_lifetime"] < 600:
-            pass
-        env, successes, collisions = LedgeEnv(), 0, 0
-        module = algo.get_module()
-        for episode in range(50):  # GPI under w_T, greedily, as the harness evaluates
-            observation, _ = env.reset(seed=1000 + episode)
-            while True:
-                action = int(module.gpi_actions(torch.as_tensor(observation)[None])[0])
-                observation, _, terminated, truncated, info = env.step(action)
-                if terminated or truncated:
-                    successes += info["is_success"]
-                    collisions += info["is_collision"]
-                    break
+        train_to_budget(algo)
+        module = algo.get_module()  # GPI under w_T, greedily, as the harness evaluates
+        prefvec = greedy_outcomes(lambda observation: int(module.gpi_actions(torch.as_tensor(observation)[None])[0]))
     finally:
         algo.stop()
-    assert successes >= 49 and collisions == 0, (successes, collisions)
+    # RLlib DQN with the settings every comparison gives it, the same budget and warm-up.
+    dqn_config = build_algorithm_config("dqn", TrialSettings(env=get_env(LEDGE), episodes=BUDGET, seed=0))
+    algo = dqn_config.training(**WARM_UP).evaluation(evaluation_interval=None).build_algo()
+    try:
+        train_to_budget(algo)
+        module = algo.get_module()
+        dqn = greedy_outcomes(lambda observation: int(
+            module.forward_inference({"obs": torch.as_tensor(observation)[None]})["actions"][0]))
+    finally:
+        algo.stop()
+    # Measured 2026-12-18 over seeds 0, 1, 2: PrefVeC_D 50, 46 and 50 of 50 with no fall; DQN 0 in each.
+    assert prefvec[0] >= 45 and prefvec[1] == 0, prefvec
+    assert dqn[0] <= 5, dqn
 
 
 @pytest.mark.integration
