@@ -89,19 +89,12 @@ def head_node():
     shutil.rmtree(temp_dir, ignore_errors=True)
 
 
-def test_train_and_compare_run_on_an_existing_cluster_and_leave_it_running(head_node, tmp_path):
+def test_a_comparison_runs_on_an_existing_cluster_and_leaves_it_running(head_node, tmp_path):
+    # `prefvec train --address` goes through the same init_ray(address) as compare; the token
+    # test below runs it against this head node.
     address, head, env = head_node
     prefvec = Path(sys.executable).parent / "prefvec"
-    completed = subprocess.run(
-        [str(prefvec), "train", "--env", "gridworld", "--algo", "dqn", "--episodes", "40", "--address", address,
-         "--storage", str(tmp_path / "results"), "--eval-episodes", "5"],
-        capture_output=True, text=True, timeout=300, env=env,
-    )
-    assert completed.returncode == 0, completed.stdout[-2000:] + completed.stderr[-2000:]
-    assert list((tmp_path / "results").glob("*/*/progress.csv"))
-    # `prefvec train` connected to the cluster and did not shut it down.
-    assert head.poll() is None and accepts_connections(int(address.split(":")[1]))
-    # The same cluster runs a comparison, with 2 env runners per trial on its 2 CPUs.
+    # 2 env runners per trial on the cluster's 2 CPUs.
     completed = subprocess.run(
         [str(prefvec), "compare", "--env", "gridworld", "--algos", "dqn", "--seeds", "1", "--episodes", "40",
          "--num-env-runners", "2", "--address", address, "--storage", str(tmp_path / "compare"),
@@ -110,6 +103,8 @@ def test_train_and_compare_run_on_an_existing_cluster_and_leave_it_running(head_
     )
     assert completed.returncode == 0, completed.stdout[-2000:] + completed.stderr[-2000:]
     assert {p.parent.name for p in (tmp_path / "compare").glob("*/*/progress.csv")} == {"dqn_seed0"}
+    # It connected to the cluster and did not shut it down.
+    assert head.poll() is None and accepts_connections(int(address.split(":")[1]))
 
 
 def test_a_missing_or_wrong_token_is_a_one_line_error_and_the_cluster_keeps_running(head_node, tmp_path):
