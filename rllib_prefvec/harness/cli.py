@@ -76,6 +76,19 @@ def parse_settings(pairs: Sequence[str], flag: str) -> dict:
     return settings
 
 
+def _add_trial_options(parser: argparse.ArgumentParser) -> None:
+    """The options ``train`` and ``compare`` share for each trial."""
+    parser.add_argument("--num-learners", type=_non_negative_int, default=0,
+                        help="RLlib learner processes per trial (default 0: learn in the trial's process); "
+                             "PrefVeC takes 0 or 1")
+    parser.add_argument("--env-set", action="append", default=[], metavar="NAME=VALUE",
+                        help="an env keyword argument for training and evaluation (JSON value), e.g. "
+                             "--env-set target_preference=[-100,1] or, on merge, --env-set initial_ego_speed_ms=0")
+    parser.add_argument("--baselines", choices=BASELINE_PRESETS, default="matched",
+                        help="the baselines' preset: matched (default: PrefVeC's network, replay and update "
+                             "ratio) or paper (PPO, SAC, CPO, P3O as the paper's authors ran them)")
+
+
 def _check_env_options(args: argparse.Namespace) -> dict:
     """``--env-set``'s options, checked by building the env once with them (gymnasium loads only if given)."""
     options = parse_settings(args.env_set, "--env-set")
@@ -120,15 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="evaluate every N training episodes (default: the env's, at most the budget)")
     train.add_argument("--eval-episodes", type=_positive_int, default=None,
                        help="episodes per evaluation (default: the env's)")
-    train.add_argument("--num-learners", type=_non_negative_int, default=0,
-                       help="RLlib learner processes per trial (default 0: learn in the trial's process); "
-                            "PrefVeC takes 0 or 1")
-    train.add_argument("--env-set", action="append", default=[], metavar="NAME=VALUE",
-                       help="an env keyword argument for training and evaluation (JSON value), e.g. "
-                            "--env-set target_preference=[-100,1] or, on merge, --env-set initial_ego_speed_ms=0")
-    train.add_argument("--baselines", choices=BASELINE_PRESETS, default="matched",
-                       help="the baselines' preset: matched (default: PrefVeC's network, replay and update "
-                            "ratio) or paper (PPO, SAC, CPO, P3O as the paper's authors ran them)")
+    _add_trial_options(train)
     train.add_argument("--time-limit", choices=TIME_LIMIT_MODES, default="terminal",
                        help="the env's time limit ends episodes as terminal (default, the paper's runs) "
                             "or truncates them (algorithms bootstrap there)")
@@ -152,15 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
                          help="evaluate every N training episodes (default: the env's, at most the budget)")
     compare.add_argument("--eval-episodes", type=_positive_int, default=None,
                          help="episodes per evaluation (default: the env's)")
-    compare.add_argument("--num-learners", type=_non_negative_int, default=0,
-                         help="RLlib learner processes per trial (default 0: learn in the trial's process); "
-                              "PrefVeC takes 0 or 1")
-    compare.add_argument("--env-set", action="append", default=[], metavar="NAME=VALUE",
-                         help="an env keyword argument for training and evaluation (JSON value), e.g. "
-                              "--env-set target_preference=[-100,1] or, on merge, --env-set initial_ego_speed_ms=0")
-    compare.add_argument("--baselines", choices=BASELINE_PRESETS, default="matched",
-                         help="the baselines' preset: matched (default: PrefVeC's network, replay and update "
-                              "ratio) or paper (PPO, SAC, CPO, P3O as the paper's authors ran them)")
+    _add_trial_options(compare)
     compare.add_argument("--time-limit", choices=TIME_LIMIT_MODES, default="terminal",
                          help="the env's time limit, the same for every algorithm: terminal (default, the "
                               "paper's runs) or truncate (bootstrap there)")
