@@ -107,7 +107,7 @@ def test_bad_training_settings_are_rejected_with_a_fix(training, message):
 
 
 @pytest.mark.parametrize("training, message", [
-    ({"psi_architecture": "transformer"}, r"psi_architecture=...\) must be one of \('mlp', 'ego_attention'\)"),
+    ({"psi_architecture": "transformer"}, r"psi_architecture=...\) must be one of \('auto', 'mlp', 'ego_attention'\)"),
     ({"psi_ego_attention": {"heads": 4}}, r"psi_ego_attention=...\) has unknown keys \['heads'\]"),
 ])
 def test_bad_network_settings_are_rejected_with_a_fix(training, message):
@@ -158,3 +158,19 @@ def test_a_replay_buffer_class_survives_the_dict_round_trip_of_tune():
     assert config.replay_buffer_config["type"] == "rllib_prefvec.algorithm.columnar_replay_buffer.ColumnarPrioritizedEpisodeReplayBuffer"
     again = PrefVeCConfig.from_dict(config.to_dict())
     assert isinstance(again.replay_buffer_config["type"], str)
+
+
+def test_the_psi_network_follows_the_env_unless_set():
+    # Intersection says the paper's network on it is the ego-attention one; GridWorld says nothing.
+    def config(env):
+        return PrefVeCConfig().environment(env).curriculum(budget_episodes=10).training(psi_output_activation="linear")
+
+    intersection = config("prefvec/Intersection-v0")
+    intersection.validate()
+    assert intersection.model_config["architecture"] == "ego_attention"
+    gridworld = config("prefvec/GridWorld-v0")
+    gridworld.validate()
+    assert gridworld.model_config["architecture"] == "mlp"
+    chosen = config("prefvec/Intersection-v0").training(psi_architecture="mlp")
+    chosen.validate()
+    assert chosen.model_config["architecture"] == "mlp"

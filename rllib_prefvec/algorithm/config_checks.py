@@ -51,7 +51,7 @@ def check_prefvec_config(config) -> None:
         (config.after_target, AFTER_TARGET, "curriculum(after_target=...)"),
         (config.curriculum_state_sampling, STATE_SAMPLING, "curriculum(state_sampling=...)"),
         (config.psi_network, PSI_NETWORKS, "training(psi_network=...)"),
-        (config.psi_architecture, PSI_ARCHITECTURES, "training(psi_architecture=...)"),
+        (config.psi_architecture, ("auto", *PSI_ARCHITECTURES), "training(psi_architecture=...)"),
         (config.loss_reduction, LOSS_REDUCTIONS, "training(loss_reduction=...)"),
         (config.is_weight_normalization, IS_WEIGHT_NORMALIZATIONS, "training(is_weight_normalization=...)"),
     ):

@@ -113,7 +113,7 @@ class PrefVeCConfig(DQNConfig):
         self.psi_hiddens = [64, 32]
         self.psi_output_activation = "sigmoid"
         self.psi_network = "per_feature"
-        self.psi_architecture = "mlp"
+        self.psi_architecture = "auto"
         self.psi_ego_attention: Optional[Dict[str, Any]] = None
         self.td_loss = "squared"
         self.loss_reduction = "sum"
@@ -242,6 +242,8 @@ class PrefVeCConfig(DQNConfig):
                 GridWorld and Merge model) or an ``"ego_attention"`` network over the rows of a
                 vehicle-list observation (rl-agents' ``EgoAttentionNetwork``; the paper's
                 Intersection model, embeddings [64, 64], 2 attention heads, output [64, 64]).
+                ``"auto"`` (default): the env's ``network_architecture`` attribute if it has one
+                (Intersection: ``"ego_attention"``), else ``"mlp"``.
             psi_ego_attention: overrides of the ego-attention sizes (``entity_features``,
                 ``embedding_sizes``, ``attention_heads``, ``output_hiddens``, ``presence_index``);
                 None keeps the published ones.
@@ -304,6 +306,12 @@ class PrefVeCConfig(DQNConfig):
             return np.asarray(self.target_preference, dtype=np.float64)
         return np.asarray(self.env_contract()["target_preference"], dtype=np.float64)
 
+    def resolved_psi_architecture(self) -> str:
+        """The ψ network: the configured one, else (``"auto"``) the env's ``network_architecture``."""
+        if self.psi_architecture != "auto":
+            return self.psi_architecture
+        return self.env_contract().get("network_architecture") or "mlp"
+
     def task_preferences(self) -> List[List[float]]:
         """The preferences known before training: the static list, or task 1 (dynamic), or w_T (none)."""
         target = self.resolved_target_preference()
@@ -339,7 +347,7 @@ class PrefVeCConfig(DQNConfig):
             "hiddens": list(self.psi_hiddens),
             "output_activation": self.psi_output_activation,
             "network": self.psi_network,
-            "architecture": self.psi_architecture,
+            "architecture": self.resolved_psi_architecture(),
             "ego_attention": dict(self.psi_ego_attention or {}),
             "initial_epsilon": float(self.exploration_epsilon[0]),
         }

@@ -90,6 +90,8 @@ class IntersectionEnv(PreferenceMixin, gym.Env):
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": POLICY_FREQUENCY_HZ}
     feature_names = ("collision", "high_speed", "arrived")
     target_preference = np.array([-1000.0, 1.0, 1.0])
+    # The paper's network on this observation (15 vehicles × 7 features): rl-agents' ego-attention.
+    network_architecture = "ego_attention"
     # The speed feature can fire at every step, so its discounted sum exceeds 1: psi must be linear.
     feature_max_discounted_sum = (1.0, float(sum(GAMMA**t for t in range(MAX_EPISODE_STEPS))), 1.0)
 

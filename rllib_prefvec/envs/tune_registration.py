@@ -80,7 +80,8 @@ def register_tune_envs() -> None:
 
 
 def read_env_contract(env: str | Callable[[dict], gym.Env] | None, env_config: dict[str, Any]) -> dict[str, Any]:
-    """The env's ``feature_names``, ``target_preference`` and ``feature_max_discounted_sum``.
+    """The env's ``feature_names``, ``target_preference``, ``feature_max_discounted_sum`` and
+    ``network_architecture`` (the last two None where the env has none).
 
     Args:
         env: what ``AlgorithmConfig.environment(env=...)`` names: a Tune-registered id, a
@@ -107,6 +108,8 @@ def read_env_contract(env: str | Callable[[dict], gym.Env] | None, env_config: d
             "feature_names": tuple(base.feature_names),
             "target_preference": [float(x) for x in np.asarray(base.target_preference)],
             "feature_max_discounted_sum": getattr(base, "feature_max_discounted_sum", None),
+            # The network the paper used on it, if the env says (Intersection: "ego_attention").
+            "network_architecture": getattr(base, "network_architecture", None),
         }
     finally:
         instance.close()

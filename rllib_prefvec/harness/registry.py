@@ -201,7 +201,8 @@ def user_env_entry(name: str) -> EnvEntry:
     """The entry of your own env ``name``, read from the env itself (built once, checked, closed).
 
     ψ's output is a sigmoid when the env declares every ``feature_max_discounted_sum`` ≤ 1, else
-    linear; ``static_curriculum`` (for PrefVeC_S) and the time limit come from the env.
+    linear; ``static_curriculum`` (for PrefVeC_S), ``network_architecture`` and the time limit come
+    from the env.
     """
     from rllib_prefvec.envs.user_envs import check_env_contract, resolve_env_id
 
@@ -221,6 +222,7 @@ def user_env_entry(name: str) -> EnvEntry:
             psi_output_activation="sigmoid" if sums is not None and max(sums) <= 1.0 else "linear",
             max_episode_steps=int(max_steps),
             num_actions=int(env.action_space.n),
+            network_architecture=getattr(base, "network_architecture", None) or "mlp",
         )
     finally:
         env.close()
