@@ -51,8 +51,9 @@ PPO_NUM_EPOCHS = 10
 # SAC-Discrete's target entropy as a fraction of the uniform policy's log|A| (CleanRL's choice).
 SAC_TARGET_ENTROPY_SCALE = 0.89
 
-# RLlib 2.4's PPOConfig() defaults (the "paper" preset): the model's [256, 256] tanh network
-# with a separate value network (MODEL_DEFAULTS' vf_share_layers=False), and the training settings.
+# RLlib 2.4's PPOConfig() defaults (the "paper" preset): the [256, 256] tanh network with a
+# separate value network (2.4's PPOConfig set the model's vf_share_layers=False), and the training
+# settings. The batch sizes are totals: the presets split them over the learners.
 RLLIB_24_PPO_MODEL = DefaultModelConfig(fcnet_hiddens=[256, 256], fcnet_activation="tanh", vf_share_layers=False)
 RLLIB_24_PPO_TRAINING = dict(
     lr=5e-5, gamma=0.99, lambda_=1.0, clip_param=0.3, vf_clip_param=10.0, vf_loss_coeff=1.0, entropy_coeff=0.0,
@@ -161,6 +162,12 @@ def dqn_config(settings) -> DQNConfig:
     return config
 
 
+def _per_learner(training: dict, settings) -> dict:
+    """``training`` with its total ``train_batch_size_per_learner`` split over the run's learners."""
+    learners = max(settings.num_learners, 1)
+    return {**training, "train_batch_size_per_learner": training["train_batch_size_per_learner"] // learners}
+
+
 def ppo_config(settings) -> PPOConfig:
     """RLlib PPO in ``settings.baselines``' preset.
 
@@ -169,7 +176,8 @@ def ppo_config(settings) -> PPOConfig:
     of 128. ``"paper"``: RLlib 2.4's defaults (``RLLIB_24_PPO_*``).
     """
     if check_baseline_preset(settings.baselines) == "paper":
-        return PPOConfig().training(**RLLIB_24_PPO_TRAINING).rl_module(model_config=RLLIB_24_PPO_MODEL)
+        return PPOConfig().training(**_per_learner(RLLIB_24_PPO_TRAINING, settings)).rl_module(
+            model_config=RLLIB_24_PPO_MODEL)
     return (
         PPOConfig()
         .training(
@@ -202,8 +210,9 @@ def sac_config(settings) -> SACConfig:
         return (
             SACConfig()
             .training(
-                **RLLIB_24_SAC_TRAINING,
+                **_per_learner(RLLIB_24_SAC_TRAINING, settings),
                 target_entropy=sac_target_entropy(settings.env.num_actions, RLLIB_24_SAC_TARGET_ENTROPY_SCALE),
+                # RLlib's replay ratio counts the total batch over all learners.
                 training_intensity=training_intensity_for(RLLIB_24_SAC_UPDATES_PER_ENV_STEP, settings.num_env_runners,
                                                           batch_size=RLLIB_24_SAC_TRAINING["train_batch_size_per_learner"]),
             )

@@ -130,6 +130,10 @@ def test_the_paper_preset_is_rllibs_ppo_and_sac_defaults_but_for_the_settings_ra
     assert sac.model_config["fcnet_hiddens"] == [256, 256] and sac.model_config["fcnet_activation"] == "relu"
     # 2.4 made one update of 256 per sampled env step: 256 trained per sampled step, from any fragment.
     assert sac.training_intensity == 256.0
+    # The batches are totals: two learners take half each, and SAC's replay ratio stays 2.4's.
+    two = TrialSettings(env=ENVS["gridworld"], episodes=10, baselines="paper", num_learners=2)
+    assert ppo_config(two).train_batch_size_per_learner == 2000
+    assert sac_config(two).train_batch_size_per_learner == 128 and sac_config(two).training_intensity == 256.0
 
 
 def test_the_matched_preset_is_the_default_and_a_wrong_preset_is_refused():
@@ -182,7 +186,7 @@ def test_omnisafe_trials_get_the_time_limit_as_env_config(monkeypatch):
 
 
 def test_a_runs_own_w_T_reaches_every_algorithm_and_prefvec_s_curriculum_ends_there():
-    from rllib_prefvec.algorithm.variants import static_curriculum
+    from rllib_prefvec.algorithm.variants import check_static_curriculum, static_curriculum
     from rllib_prefvec.envs.tune_registration import read_env_contract
     from rllib_prefvec.harness.training import build_algorithm_config
 
@@ -190,8 +194,12 @@ def test_a_runs_own_w_T_reaches_every_algorithm_and_prefvec_s_curriculum_ends_th
     assert static_curriculum(paper) == [[w, 1.0] for w in (0.0, -2.0, -50.0, -1000.0, -5000.0, -1e6)]
     assert static_curriculum(paper, [-100.0, 1.0]) == [[0.0, 1.0], [-2.0, 1.0], [-50.0, 1.0], [-100.0, 1.0]]
     assert static_curriculum(paper, [-1000.0, 1.0]) == [[0.0, 1.0], [-2.0, 1.0], [-50.0, 1.0], [-1000.0, 1.0]]
-    with pytest.raises(ValueError, match="more than the first weight"):
-        static_curriculum(paper, [-100.0, 2.0])
+    assert static_curriculum(paper, [-100.0, 2.0]) is None  # the run must give its tasks
+    assert static_curriculum((), [-100.0, 1.0]) == [[-100.0, 1.0]]  # an env without a list
+    with pytest.raises(ValueError, match="--curriculum preferences="):
+        check_static_curriculum(ENVS["merge"], ["prefvec_s"], {"target_preference": [-100.0, 2.0]}, None)
+    check_static_curriculum(ENVS["merge"], ["prefvec_s"], {"target_preference": [-100.0, 2.0]},
+                            {"preferences": [[0.0, 2.0], [-100.0, 2.0]]})  # given: fine
     settings = TrialSettings(env=ENVS["merge"], episodes=10, env_options={"target_preference": [-100.0, 1.0]})
     for algo in ("prefvec_s", "dqn"):
         config = build_algorithm_config(algo, settings)

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from rllib_prefvec.harness.cli import EXIT_BAD_INPUT, EXIT_OK, main
-from rllib_prefvec.harness.compare import trial_metrics
+from rllib_prefvec.harness.compare import latest_experiment, trial_metrics
 from rllib_prefvec.envs.gridworld import GridWorldEnv
 
 REPOSITORY = Path(__file__).resolve().parents[1]
@@ -271,3 +271,26 @@ def test_a_checkpoint_cut_off_mid_write_resumes_from_the_one_kept_before_it(tmp_
             dqn.stop()
     finally:
         ray.shutdown()
+
+
+def test_resume_continues_the_experiment_started_with_the_same_settings_and_names_the_newest_otherwise(tmp_path, capsys):
+    def experiment(name, seeds, **extra):
+        folder = tmp_path / f"compare_gridworld_{name}"
+        for seed in seeds:
+            (folder / f"dqn_seed{seed}").mkdir(parents=True)
+            params = {"algo": "dqn", "seed": seed, "episodes": 10, "stop_at_episodes": 10, **extra}
+            (folder / f"dqn_seed{seed}" / "params.json").write_text(json.dumps(params))
+        (folder / "tuner.pkl").write_bytes(b"")  # what Tune.can_restore looks for
+        return folder
+
+    seed0 = experiment("20261218-100000", [0])  # started before --baselines existed: "matched"
+    seeds12 = experiment("20261218-110000", [1, 2], baselines="matched", env_options={})
+    wanted = {"algos": ["dqn"], "episodes": 10, "stop_at_episodes": 10, "baselines": "matched", "env_options": {},
+              "time_limit": "terminal", "prefvec_training": {}, "prefvec_curriculum": {}}
+    assert latest_experiment(tmp_path, "gridworld", {**wanted, "seeds": [0]}) == seed0
+    assert latest_experiment(tmp_path, "gridworld", {**wanted, "seeds": [1, 2]}) == seeds12
+    assert latest_experiment(tmp_path, "gridworld") == seeds12
+    code = main(["compare", "--env", "gridworld", "--algos", "dqn", "--episodes", "10", "--seeds", "1",
+                 "--baselines", "paper", "--resume", "--storage", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == EXIT_BAD_INPUT and "was started with these settings; the newest, compare_gridworld_20261218-110000" in err

@@ -68,6 +68,8 @@ def test_the_ledge_follows_its_rules():
         _, _, terminated, truncated, info = env.step(STAY)
     assert terminated and not truncated and not info["is_success"] and not info["is_collision"]
     assert contract_problems(LedgeEnv()) == []
+    with pytest.raises(ValueError, match="length must be in"):
+        LedgeEnv(length=9)  # from cell 0 in lane 1 the goal is 13 steps away: past the time limit
 
 
 def test_module_class_and_gymnasium_ids_resolve_and_read_their_contract():

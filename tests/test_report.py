@@ -10,10 +10,11 @@ from rllib_prefvec.harness.cli import EXIT_BAD_INPUT, EXIT_OK, main
 from rllib_prefvec.harness.report import curriculum_lines, load_trials, mean_curve, replay_share_table, summary_table, write_report
 
 
-def write_trial(experiment, algo, seed, at_episodes, success, collision, tasks=None, replayed_collisions=None):
+def write_trial(experiment, algo, seed, at_episodes, success, collision, tasks=None, replayed_collisions=None,
+                **params):
     trial = experiment / f"{algo}_seed{seed}"
     trial.mkdir(parents=True)
-    (trial / "params.json").write_text(json.dumps({"env": "gridworld", "algo": algo, "seed": seed}))
+    (trial / "params.json").write_text(json.dumps({"env": "gridworld", "algo": algo, "seed": seed, **params}))
     columns = {"episodes_total": at_episodes, "eval/at_episodes": at_episodes, "eval/success_rate": success,
                "eval/collision_rate": collision, "time_total_s": [60.0 * (i + 1) for i in range(len(at_episodes))],
                # the training episodes' rates: half the evaluation's, so the two columns cannot be swapped
@@ -127,3 +128,8 @@ def test_several_experiments_are_reported_as_one_and_a_trial_in_two_is_refused(t
     assert main(["report", str(first), str(second), "--out", str(out)]) == EXIT_BAD_INPUT
     err = capsys.readouterr().err
     assert "prefvec_d seed 0 on gridworld is in both" in err and err.count("\n") == 1
+    # Seeds that ran with another w_T are not one row.
+    other = tmp_path / "compare_gridworld_c"
+    write_trial(other, "prefvec_d", 2, [100], [0.0], [0.0], env_options={"target_preference": [-100.0, 1.0]})
+    assert main(["report", str(first), str(other), "--out", str(out)]) == EXIT_BAD_INPUT
+    assert "prefvec_d on gridworld ran with other env_options in" in capsys.readouterr().err

@@ -121,7 +121,7 @@ def check_env_options(gym_id: str, options: dict[str, Any] | None) -> dict[str, 
         raise ValueError("set the time limit with --time-limit, not as an env option")
     try:
         instance = make_with_time_limit(resolve_env_id(gym_id), **options)
-    except (TypeError, ValueError) as error:
+    except Exception as error:  # noqa: BLE001 (any failure to build the env is the options' one-line error)
         raise ValueError(f"{gym_id} does not take the env options {options}: {error}") from None
     instance.close()
     return options

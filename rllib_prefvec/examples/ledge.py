@@ -50,6 +50,8 @@ class LedgeEnv(PreferenceMixin, gym.Env):
 
     def __init__(self, length: int = 6, preference: Sequence[float] | None = None, time_limit: str = "terminal",
                  target_preference: Sequence[float] | None = None):
+        if not 1 <= int(length) <= 8:  # from cell 0 in lane 1, length 9 takes 13 steps: past the time limit
+            raise ValueError(f"length must be in [1, 8] for the {self.max_episode_steps}-step time limit; got {length}")
         self.length = int(length)
         self.time_limit = check_time_limit_mode(time_limit)
         self._init_preference(preference, target_preference)

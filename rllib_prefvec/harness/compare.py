@@ -24,6 +24,7 @@ from rllib_prefvec.constants import REPLAY
 from rllib_prefvec.envs.time_limit import check_time_limit_mode
 from rllib_prefvec.harness.cluster import check_cluster_address, cpus_per_env_runner, init_ray
 from rllib_prefvec.harness.metrics_callback import EpisodeOutcomeMetrics
+from rllib_prefvec.algorithm.variants import check_static_curriculum
 from rllib_prefvec.envs.user_envs import check_env_options
 from rllib_prefvec.harness.training import ProgressPrinter, TrialSettings, build_algorithm_config
 from rllib_prefvec.harness.registry import check_baseline_preset, folder_name, get_algorithm, get_env, is_prefvec
@@ -233,10 +234,32 @@ def _trial_name(trial) -> str:
     return f"{trial.config['algo']}_seed{trial.config['seed']}"
 
 
-def latest_experiment(storage: str | Path, env: str) -> Path | None:
-    """The newest ``compare_<env>_*`` experiment in ``storage`` (what ``--resume`` continues)."""
+# What a resumed comparison must have been started with, beside its algorithms and seeds.
+RESUME_KEYS = ("episodes", "stop_at_episodes", "baselines", "env_options", "time_limit", "prefvec_training",
+               "prefvec_curriculum")
+
+
+def experiment_settings(experiment: Path) -> dict[str, Any] | None:
+    """The algorithms, seeds and ``RESUME_KEYS`` an experiment's trials were started with (their params.json)."""
+    trials = [json.loads(path.read_text()) for path in sorted(experiment.glob("*/params.json"))]
+    trials = [params for params in trials if "algo" in params]
+    if not trials:
+        return None
+    first = trials[0]
+    # Experiments from before a key existed ran its default.
+    defaults = {"stop_at_episodes": first.get("episodes"), "baselines": "matched", "env_options": {},
+                "time_limit": "terminal", "prefvec_training": {}, "prefvec_curriculum": {}}
+    return {"algos": sorted({params["algo"] for params in trials}), "seeds": sorted({params["seed"] for params in trials}),
+            **{key: first.get(key, defaults.get(key)) for key in RESUME_KEYS}}
+
+
+def latest_experiment(storage: str | Path, env: str, wanted: dict[str, Any] | None = None) -> Path | None:
+    """The newest restorable ``compare_<env>_*`` experiment in ``storage`` (what ``--resume``
+    continues); with ``wanted``, the newest whose trials were started with those settings."""
     candidates = sorted(Path(storage).expanduser().resolve().glob(f"{EXPERIMENT_PREFIX}{folder_name(env)}_*"))
     candidates = [path for path in candidates if tune.Tuner.can_restore(str(path))]
+    if wanted is not None:
+        candidates = [path for path in candidates if experiment_settings(path) == wanted]
     return candidates[-1] if candidates else None
 
 
@@ -302,10 +325,19 @@ def run_comparison(
     check_prefvec_settings(prefvec_training, prefvec_curriculum)
     check_baseline_preset(baselines)
     env_options = check_env_options(env_entry.gym_id, env_options)
+    check_static_curriculum(env_entry, algos, env_options, prefvec_curriculum)
     storage_path = Path(storage).expanduser().resolve()
-    previous = latest_experiment(storage_path, env) if resume else None
+    wanted = {"algos": sorted(algos), "seeds": sorted(seeds), "episodes": episodes,
+              "stop_at_episodes": stop_at_episodes or episodes, "baselines": baselines, "env_options": env_options,
+              "time_limit": time_limit, "prefvec_training": dict(prefvec_training or {}),
+              "prefvec_curriculum": dict(prefvec_curriculum or {})}
+    previous = latest_experiment(storage_path, env, wanted) if resume else None
     if resume and previous is None:
-        raise ValueError(f"--resume: no comparison of {env!r} to continue in {storage_path}")
+        newest = latest_experiment(storage_path, env)
+        if newest is None:
+            raise ValueError(f"--resume: no comparison of {env!r} to continue in {storage_path}")
+        raise ValueError(f"--resume: no comparison of {env!r} in {storage_path} was started with these settings; the "
+                         f"newest, {newest.name}, was started with {experiment_settings(newest)}: repeat its command")
     if address is not None:
         check_cluster_address(address)
 

@@ -6,7 +6,7 @@ Works on a finished or a partial experiment: every trial folder with a ``progres
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +19,9 @@ TABLE_COLUMNS = ("algorithm", "seeds", "final eval success", "final eval collisi
                  "best eval collisions", "episodes to success ≥ 90% & collisions ≤ 2%",
                  "final training success", "final training collisions", "wall time per run")
 CURVE_POINTS = 100
+# Seeds of one row must have run alike: experiments reported together must agree on these params.
+SAME_SETTINGS = ("episodes", "stop_at_episodes", "env_options", "time_limit", "prefvec_training", "prefvec_curriculum",
+                 "eval_interval_episodes", "eval_episodes")
 
 
 @dataclass
@@ -30,6 +33,7 @@ class Trial:
     seed: int
     progress: pd.DataFrame
     rounds: pd.DataFrame
+    settings: dict = field(default_factory=dict)  # the params of SAME_SETTINGS the trial was started with
 
 
 def load_trials(experiment_dir: str | Path) -> list[Trial]:
@@ -48,7 +52,8 @@ def load_trials(experiment_dir: str | Path) -> list[Trial]:
         progress = load_progress(trial_dir)
         # A baseline run in the "paper" preset is its own row: "ppo (paper)" beside "ppo".
         algo = algorithm_label(params["algo"], params.get("baselines", "matched"))
-        trials.append(Trial(params["env"], algo, int(params["seed"]), progress, evaluation_rounds(progress)))
+        trials.append(Trial(params["env"], algo, int(params["seed"]), progress, evaluation_rounds(progress),
+                            {key: params.get(key) for key in SAME_SETTINGS}))
     if not trials:
         raise ValueError(f"{experiment_dir} holds no comparison trials with results "
                          "(expected the folder `prefvec compare` printed)")
@@ -258,9 +263,10 @@ def plot_replay_share(table: pd.DataFrame, env: str, path: Path, feature: str = 
 def load_experiments(experiment_dirs: list[str | Path]) -> list[Trial]:
     """The trials of several experiments as one set, e.g. seed 0 from one and seeds 1-2 from another.
 
-    A trial (env, algorithm, seed) found in two of them is refused: averaging it twice would weigh it double.
+    A trial (env, algorithm, seed) found in two of them is refused: averaging it twice would weigh it
+    double; so are seeds of one algorithm run with different ``SAME_SETTINGS`` (budget, env options, ...).
     """
-    trials, origin = [], {}
+    trials, origin, row_settings = [], {}, {}
     for experiment_dir in experiment_dirs:
         for trial in load_trials(experiment_dir):
             key = (trial.env, trial.algo, trial.seed)
@@ -268,6 +274,11 @@ def load_experiments(experiment_dirs: list[str | Path]) -> list[Trial]:
                 raise ValueError(f"{trial.algo} seed {trial.seed} on {trial.env} is in both {origin[key]} and "
                                  f"{experiment_dir}: report each trial once")
             origin[key] = experiment_dir
+            first = row_settings.setdefault((trial.env, trial.algo), (trial.settings, experiment_dir))
+            differing = sorted(name for name in SAME_SETTINGS if trial.settings.get(name) != first[0].get(name))
+            if differing:
+                raise ValueError(f"{trial.algo} on {trial.env} ran with other {', '.join(differing)} in "
+                                 f"{experiment_dir} than in {first[1]}: one row averages seeds that ran alike")
             trials.append(trial)
     return trials
 

@@ -20,6 +20,7 @@ from rllib_prefvec.harness.cluster import check_cluster_address, cpus_per_env_ru
 from rllib_prefvec.envs.time_limit import check_time_limit_mode
 from rllib_prefvec.envs.tune_registration import read_env_errors, register_tune_env
 from rllib_prefvec.envs.user_envs import check_env_options
+from rllib_prefvec.algorithm.variants import check_static_curriculum
 from rllib_prefvec.harness.metrics_callback import EVALUATE_ON_DEMAND, EpisodeOutcomeMetrics
 from rllib_prefvec.harness.registry import EnvEntry, check_baseline_preset, folder_name, get_algorithm, get_env
 
@@ -164,6 +165,7 @@ def run_training(
     check_time_limit_mode(time_limit)
     check_baseline_preset(baselines)
     check_env_options(env_entry.gym_id, env_options)
+    check_static_curriculum(env_entry, [algo], env_options, curriculum_overrides)
     if episodes < 1:
         raise ValueError(f"episodes must be a positive integer; got {episodes}")
     if stop_episodes is not None and not 1 <= stop_episodes <= episodes:
