@@ -1,11 +1,12 @@
 """Exact speed-ups of highway-env 1.12's intersection simulation: the same trajectories, faster.
 
-A profile of random Intersection steps (docs/performance.md, "Intersection") spends ~36 %
-in ``RoadNetwork.get_closest_lane_index`` (every vehicle, every sub-step, every lane, one Python
-call each), ~11 % predicting the same trajectories again for every vehicle pair in
-``RegulatedRoad.enforce_road_rules``, ~6 % in collision pre-checks through ``np.linalg.norm`` and
-~17 % building pandas frames in ``KinematicObservation.observe``. The classes below remove that
-work without changing one bit of what highway-env computes:
+A profile of random Intersection steps (docs/performance.md, "Intersection", has the shares) spends
+most of its time in ``RoadNetwork.get_closest_lane_index`` (every vehicle, every sub-step, every
+lane, one Python call each), in predicting the same trajectories again for every vehicle pair in
+``RegulatedRoad.enforce_road_rules``, in collision pre-checks through ``np.linalg.norm``, in
+building pandas frames in ``KinematicObservation.observe``, in ``Road.neighbour_vehicles`` and in
+scalar ``np.clip`` calls of the vehicle models. The classes below remove that work without changing
+one bit of what highway-env computes:
 
 - ``FastRoadNetwork`` computes every lane's distance in a few numpy operations. Vectorised
   arithmetic may round differently from highway-env's scalar code in the last bits, so whenever
@@ -22,9 +23,6 @@ work without changing one bit of what highway-env computes:
   float-arithmetic screen cannot rule off the lane (``_LaneScreen``).
 - ``FastIDMVehicle`` runs highway-env's own ``act``, ``acceleration`` and ``steering_control``
   with ``np.clip`` answering scalars in Python, numpy's value and type (``clip_scalars_like_numpy``).
-
-A later profile of the fast env (2026-12-18) spent ~18 % in ``Road.neighbour_vehicles`` and ~15 %
-in scalar ``np.clip`` calls before the last two.
 
 Everything else is highway-env as it is. ``tests/test_highway_speedups.py`` replays seeded
 episodes through the stock and the fast env and asserts bit-equal observations, rewards, φ,
