@@ -14,13 +14,12 @@ from highway_env.vehicle.behavior import IDMVehicle
 from highway_env.vehicle.controller import ControlledVehicle
 
 from rllib_prefvec.envs.highway_speedups import (
-    FastIDMVehicle,
     FastIntersectionEnv,
     FastKinematicObservation,
     FastRegulatedRoad,
     FastRoadNetwork,
-    clip_scalars_like_numpy,
 )
+from rllib_prefvec.envs.highway_vehicles import FastIDMVehicle, clip_scalars_like_numpy
 from rllib_prefvec.envs.intersection import IntersectionEnv
 
 
