@@ -21,8 +21,9 @@ one bit of what highway-env computes:
   highway-env's own ``lmap`` and clip to the same columns, and shuffles with the same generator.
 - ``FastRegulatedRoad.neighbour_vehicles`` hands highway-env's own method only the vehicles a
   float-arithmetic screen cannot rule off the lane (``_LaneScreen``).
-- ``FastIDMVehicle`` (``rllib_prefvec.envs.highway_vehicles``) runs highway-env's own ``act``, ``acceleration`` and ``steering_control``
-  with ``np.clip`` answering scalars in Python, numpy's value and type (``clip_scalars_like_numpy``).
+- ``FastIDMVehicle`` (``rllib_prefvec.envs.highway_vehicles``) runs highway-env's own ``act``,
+  ``acceleration`` and ``steering_control`` with ``np.clip`` answering scalars in Python, numpy's
+  value and type.
 
 Everything else is highway-env as it is. ``tests/test_highway_speedups.py`` replays seeded
 episodes through the stock and the fast env and asserts bit-equal observations, rewards, φ,
