@@ -112,7 +112,7 @@ def test_an_interrupted_comparison_resumes_without_redoing_finished_trials(tmp_p
     # At this budget PrefVeC's tasks never fill their 1,280-transition warm-up, so its trial is
     # done in seconds; DQN's idle 20-step episodes and updates leave it far from done when the
     # interrupt comes, even though it keeps training while Tune shuts down.
-    episodes = 300
+    episodes = 600
     process = run_comparison_process(tmp_path, episodes, "fresh")
     try:
         deadline = time.monotonic() + 300
