@@ -83,7 +83,7 @@ def _add_trial_options(parser: argparse.ArgumentParser) -> None:
                              "PrefVeC takes 0 or 1")
     parser.add_argument("--env-set", action="append", default=[], metavar="NAME=VALUE",
                         help="an env keyword argument for training and evaluation (JSON value), e.g. "
-                             "--env-set target_preference=[-100,1] or, on merge, --env-set initial_ego_speed_ms=0")
+                             "--env-set 'target_preference=[-100,1]' (quoted) or, on merge, --env-set initial_ego_speed_ms=0")
     parser.add_argument("--baselines", choices=BASELINE_PRESETS, default="matched",
                         help="the baselines' preset: matched (default: PrefVeC's network, replay and update "
                              "ratio) or paper (PPO, SAC, CPO, P3O as the paper's authors ran them)")
