@@ -93,11 +93,15 @@ def test_rllib_prefvec_and_omnisafe_trials_run_in_one_experiment_with_the_common
 
 
 RUN_ON_ONE_CPU = textwrap.dedent("""
-    import sys, ray
+    import json, sys, ray
     from rllib_prefvec.harness.compare import run_comparison
     ray.init(num_cpus=1, include_dashboard=False)  # one trial at a time: a known order
-    run_comparison(env="gridworld", algos=["prefvec_d", "dqn"], seeds=[0], episodes=int(sys.argv[2]),
-                   storage=sys.argv[1], eval_episodes=2, resume=sys.argv[3] == "resume", progress_interval_s=1)
+    # No updates (learning never starts), so each trial only samples and is done in seconds.
+    outcome = run_comparison(env="gridworld", algos=["prefvec_d"], seeds=[0, 1], episodes=int(sys.argv[2]),
+                             storage=sys.argv[1], eval_episodes=2, resume=sys.argv[3] == "resume",
+                             progress_interval_s=1,
+                             prefvec_training={"num_steps_sampled_before_learning_starts": 10**9})
+    print("UNFINISHED", json.dumps(outcome.unfinished))
 """)
 
 
@@ -107,40 +111,46 @@ def run_comparison_process(storage: Path, episodes: int, mode: str) -> subproces
                             text=True)
 
 
+def unfinished_trials(output: str) -> list[str]:
+    (line,) = [line for line in output.splitlines() if line.startswith("UNFINISHED ")]
+    return json.loads(line.removeprefix("UNFINISHED "))
+
+
 @pytest.mark.integration
-def test_an_interrupted_comparison_resumes_without_redoing_finished_trials(tmp_path):
-    # At this budget PrefVeC's tasks never fill their 1,280-transition warm-up, so its trial is
-    # done in seconds; DQN's idle 20-step episodes and updates leave it far from done when the
-    # interrupt comes, even though it keeps training while Tune shuts down.
-    episodes = 600
+def test_a_comparison_stopped_by_sigterm_resumes_without_redoing_finished_trials(tmp_path):
+    # SIGTERM (`kill PID`) must stop the run as Ctrl+C does: the driver reports which trials are
+    # unfinished and exits; Ray's own SIGTERM handler would kill it on the spot.
+    episodes = 1000
     process = run_comparison_process(tmp_path, episodes, "fresh")
     try:
         deadline = time.monotonic() + 300
-        while time.monotonic() < deadline:  # interrupt once the first trial is done and the second has begun
+        while time.monotonic() < deadline:  # stop once the first trial is done and the second has begun
             experiments = list(tmp_path.glob("compare_gridworld_*"))
-            if experiments and progress_rows(experiments[0] / "dqn_seed0"):
+            if experiments and progress_rows(experiments[0] / "prefvec_d_seed1"):
                 break
             assert process.poll() is None, process.stdout.read()[-3000:]
-            time.sleep(0.5)
+            time.sleep(0.2)
         else:
             pytest.fail("the second trial never started")
-        os.killpg(process.pid, signal.SIGINT)  # what Ctrl-C sends
-        process.wait(timeout=120)
+        os.kill(process.pid, signal.SIGTERM)  # the driver alone, as `kill PID` does
+        output, _ = process.communicate(timeout=120)
     finally:
         if process.poll() is None:
             os.killpg(process.pid, signal.SIGKILL)
+    assert process.returncode == 0, output[-3000:]
+    assert unfinished_trials(output) == ["prefvec_d_seed1"]
     (experiment,) = tmp_path.glob("compare_gridworld_*")
-    finished = progress_rows(experiment / "prefvec_d_seed0")
-    assert int(finished[-1]["episodes_total"]) >= episodes
-    assert int(progress_rows(experiment / "dqn_seed0")[-1]["episodes_total"]) < episodes
+    assert int(progress_rows(experiment / "prefvec_d_seed0")[-1]["episodes_total"]) >= episodes
+    assert int(progress_rows(experiment / "prefvec_d_seed1")[-1]["episodes_total"]) < episodes
     finished_mtime = (experiment / "prefvec_d_seed0" / "progress.csv").stat().st_mtime_ns
 
     resumed = run_comparison_process(tmp_path, episodes, "resume")
     output, _ = resumed.communicate(timeout=400)
     assert resumed.returncode == 0, output[-3000:]
+    assert unfinished_trials(output) == []
     assert list(tmp_path.glob("compare_gridworld_*")) == [experiment]  # the same experiment, continued
     assert (experiment / "prefvec_d_seed0" / "progress.csv").stat().st_mtime_ns == finished_mtime  # not redone
-    assert int(progress_rows(experiment / "dqn_seed0")[-1]["episodes_total"]) >= episodes
+    assert int(progress_rows(experiment / "prefvec_d_seed1")[-1]["episodes_total"]) >= episodes
 
 
 @pytest.mark.integration

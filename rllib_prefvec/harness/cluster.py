@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
+import signal
 import socket
+import threading
+from typing import Iterator
 from urllib.parse import urlparse
 
 
@@ -95,3 +99,24 @@ def init_ray(address: str | None) -> bool:
         raise ConnectionError(f"--address {address}: the cluster refused this machine's Ray token; "
                               f"{TOKEN_HELP}") from None
     return True
+
+
+@contextlib.contextmanager
+def sigterm_stops_like_ctrl_c() -> Iterator[None]:
+    """While a Tune run is in progress, let SIGTERM (``kill PID``, a batch scheduler's stop) end it as Ctrl+C does.
+
+    Ray's driver answers SIGTERM by dying on the spot: trials lose everything since their last
+    checkpoint and the experiment state is not written. Tune answers SIGINT by stopping every trial,
+    checkpointing it and writing the experiment state, so ``--resume`` continues where it stopped.
+    Signal handlers can only be set from the main thread; elsewhere this changes nothing.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.getsignal(signal.SIGTERM)
+    signal.signal(signal.SIGTERM, lambda signum, frame: signal.raise_signal(signal.SIGINT))
+    try:
+        yield
+    finally:
+        # None: the handler was set outside Python (Ray's, which only logs and dies).
+        signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)

@@ -22,7 +22,8 @@ from ray import tune
 
 from rllib_prefvec.constants import REPLAY
 from rllib_prefvec.envs.time_limit import check_time_limit_mode
-from rllib_prefvec.harness.cluster import check_cluster_address, cpus_per_env_runner, init_ray
+from rllib_prefvec.harness.cluster import (check_cluster_address, cpus_per_env_runner, init_ray,
+                                           sigterm_stops_like_ctrl_c)
 from rllib_prefvec.harness.metrics_callback import EpisodeOutcomeMetrics
 from rllib_prefvec.algorithm.variants import check_static_curriculum
 from rllib_prefvec.envs.user_envs import check_env_options
@@ -384,7 +385,8 @@ def run_comparison(
                     verbose=0,
                 ),
             )
-        results = tuner.fit()
+        with sigterm_stops_like_ctrl_c():
+            results = tuner.fit()
         trial_paths, errors, unfinished = {}, {}, []
         for result in results:
             label = f"{result.config['algo']}_seed{result.config['seed']}"

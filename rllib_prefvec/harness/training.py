@@ -16,7 +16,8 @@ from typing import Any
 import ray
 from ray import tune
 
-from rllib_prefvec.harness.cluster import check_cluster_address, cpus_per_env_runner, init_ray
+from rllib_prefvec.harness.cluster import (check_cluster_address, cpus_per_env_runner, init_ray,
+                                           sigterm_stops_like_ctrl_c)
 from rllib_prefvec.envs.time_limit import check_time_limit_mode
 from rllib_prefvec.envs.tune_registration import read_env_errors, register_tune_env
 from rllib_prefvec.envs.user_envs import check_env_options
@@ -213,7 +214,8 @@ def run_training(
                 verbose=0,
             ),
         )
-        result = tuner.fit()[0]
+        with sigterm_stops_like_ctrl_c():
+            result = tuner.fit()[0]
         return TrainingOutcome(
             experiment_path=str(experiment_path),
             trial_path=result.path,
