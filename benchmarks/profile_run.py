@@ -1,9 +1,10 @@
-"""cProfile a real PrefVeC_D GridWorld run (the harness's config) after learning has started.
+"""cProfile a real PrefVeC_D run (the harness's config, evaluation included) after learning has started.
 
 Prints the functions by cumulative time, and writes the raw profile for ``pstats``/``snakeviz``.
-Read the shares, not the seconds, when other processes share the cores.
+Read the shares, not the seconds, when other processes share the cores. Evaluation in a process
+of its own (Merge) is not in the profile: the trial's process waits for it in ``evaluate``.
 
-    .venv/bin/python benchmarks/profile_run.py [--warm-up 60] [--iterations 20] [--out run.prof]
+    .venv/bin/python benchmarks/profile_run.py [--env gridworld] [--warm-up 60] [--iterations 20] [--out run.prof]
 """
 
 from __future__ import annotations
@@ -28,14 +29,16 @@ def counts(result) -> tuple[float, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--warm-up", type=int, default=60, help="train() calls before profiling (60: ~2,800 episodes)")
+    parser.add_argument("--env", default="gridworld", help="a built-in env: gridworld, intersection, merge")
+    parser.add_argument("--warm-up", type=int, default=60,
+                        help="train() calls before profiling (60: ~2,800 GridWorld episodes)")
     parser.add_argument("--iterations", type=int, default=20, help="train() calls profiled")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default="run.prof", help="where the raw profile goes")
     args = parser.parse_args()
     torch.set_num_threads(1)
     ray.init(num_cpus=2, include_dashboard=False)
-    settings = TrialSettings(env=get_env("gridworld"), episodes=20_000, seed=args.seed)
+    settings = TrialSettings(env=get_env(args.env), episodes=20_000, seed=args.seed)
     algo = build_algorithm_config("prefvec_d", settings).build_algo()
     try:
         for _ in range(args.warm_up):

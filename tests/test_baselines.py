@@ -163,7 +163,11 @@ def test_every_rllib_algorithm_gets_the_same_time_limit_for_training_and_evaluat
     settings = TrialSettings(env=ENVS["merge"], episodes=10, time_limit=time_limit)
     config = build_algorithm_config(algo, settings)
     assert config.env_config == {"time_limit": time_limit}
-    assert config.evaluation_config["env_config"] == {"time_limit": time_limit, "backend": "traci"}
+    # Merge evaluates on an env runner of its own, with the training env's config (libsumo there too).
+    assert config.evaluation_config["env_config"] == {"time_limit": time_limit}
+    assert config.evaluation_num_env_runners == 1
+    bundles = config.algo_class.default_resource_request(config).bundles
+    assert sum(bundle["CPU"] for bundle in bundles) == pytest.approx(1.0)  # two trials still share two CPUs
 
 
 def test_omnisafe_trials_get_the_time_limit_as_env_config(monkeypatch):

@@ -32,10 +32,9 @@ def two_cpu_ray_with_sumo_cache(tmp_path_factory):
 @pytest.mark.parametrize("env, algo, num_env_runners", [
     ("intersection", "dqn", 0),
     ("intersection", "prefvec_d", 0),
+    # The training env holds libsumo in the trial's process; evaluation runs in a process of its own.
     ("merge", "dqn", 0),
-    ("merge", "prefvec_d", 2),
-    # The training env holds libsumo in the trial's process; evaluation there must use traci.
-    ("merge", "prefvec_s", 0),
+    ("merge", "prefvec_s", 2),  # and the paper's static Merge curriculum
 ])
 def test_trains_on_the_driving_env(two_cpu_ray_with_sumo_cache, tmp_path, capsys, env, algo, num_env_runners):
     episodes = 8
@@ -57,6 +56,9 @@ def test_trains_on_the_driving_env(two_cpu_ray_with_sumo_cache, tmp_path, capsys
         assert window["collision_rate"] + window["success_rate"] <= 1.0
     assert last["config"]["num_env_runners"] == num_env_runners
     assert last["config"]["num_envs_per_env_runner"] == 1  # libsumo must not be vectorised in one process
+    # Merge evaluates on an env runner process of its own, on libsumo (the env's default backend).
+    assert last["config"]["evaluation_num_env_runners"] == (1 if env == "merge" else 0)
+    assert "backend" not in last["config"]["evaluation_config"]["env_config"]
     if algo.startswith("prefvec"):
         # 8 episodes over 6 tasks: a switch is due every 1.33 episodes, at most one per training step.
         assert 1 <= last["curriculum"]["task"] <= 5

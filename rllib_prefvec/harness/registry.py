@@ -28,7 +28,10 @@ class EnvEntry:
         psi_output_activation: ψ output activation that suits the env's features.
         max_episode_steps: the env's time limit in steps.
         num_actions: size of the env's Discrete action space.
-        evaluation_env_config: env config of the evaluation env (it shares the trial's process).
+        evaluation_env_config: env config of an evaluation env that shares the trial's process
+            (OmniSafe's, and RLlib's unless ``evaluation_in_own_process``).
+        evaluation_in_own_process: RLlib trials evaluate on one env runner of their own, a process
+            with its own simulation, instead of in the trial's process (with the training env's config).
         network_architecture: the network of PrefVeC's ψ heads and of DQN's Q-network: ``"mlp"``
             (the paper's 64-32) or ``"ego_attention"`` (rl-agents' ego-attention network, for
             vehicle-list observations).
@@ -44,6 +47,7 @@ class EnvEntry:
     max_episode_steps: int = 20
     num_actions: int = 5
     evaluation_env_config: tuple[tuple[str, Any], ...] = ()
+    evaluation_in_own_process: bool = False
     network_architecture: str = "mlp"
 
 
@@ -100,8 +104,11 @@ ENVS: dict[str, EnvEntry] = {
         static_curriculum=tuple((w1, 1.0) for w1 in (0.0, -2.0, -50.0, -1000.0, -5000.0, -1e6)),
         max_episode_steps=250,
         num_actions=3,
-        # libsumo runs one simulation per process and the training env may already hold it.
+        # libsumo runs one simulation per process and the training env may already hold it: RLlib
+        # evaluates in a process of its own on libsumo, OmniSafe in its worker through traci
+        # (a SUMO process per env, ~12x slower per step).
         evaluation_env_config=(("backend", "traci"),),
+        evaluation_in_own_process=True,
     ),
 }
 

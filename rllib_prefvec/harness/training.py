@@ -25,6 +25,8 @@ from rllib_prefvec.algorithm.variants import check_static_curriculum
 from rllib_prefvec.harness.metrics_callback import EVALUATE_ON_DEMAND, EpisodeOutcomeMetrics
 from rllib_prefvec.harness.registry import EnvEntry, check_baseline_preset, folder_name, get_algorithm, get_env
 
+# CPU share of an evaluation env runner in a process of its own (EnvEntry.evaluation_in_own_process).
+EVALUATION_RUNNER_CPUS = 0.01
 
 @dataclass(frozen=True)
 class TrialSettings:
@@ -85,7 +87,7 @@ class TrainingOutcome:
 def build_algorithm_config(algo: str, settings: TrialSettings):
     """The RLlib AlgorithmConfig of ``algo`` with the harness's common settings applied."""
     config = get_algorithm(algo).resolve_builder()(settings)
-    return (
+    (
         config.environment(register_tune_env(settings.env.gym_id, settings.env_error_dir), env_config=settings.env_config)
         .env_runners(
             num_env_runners=settings.num_env_runners,
@@ -102,19 +104,27 @@ def build_algorithm_config(algo: str, settings: TrialSettings):
         )
         .evaluation(
             evaluation_interval=EVALUATE_ON_DEMAND,
-            evaluation_num_env_runners=0,
             evaluation_duration=settings.eval_episodes,
             evaluation_duration_unit="episodes",
-            evaluation_config={
-                "explore": False,
-                "env_config": {**settings.env_config, **dict(settings.env.evaluation_env_config)},
-            },
         )
         .learners(num_learners=settings.num_learners)
         # A crashing env must fail the trial, not be restarted silently (docs/design.md, "RLlib pitfalls met").
         .fault_tolerance(restart_failed_env_runners=False)
         .debugging(seed=settings.seed)
     )
+    if settings.env.evaluation_in_own_process:
+        # The evaluation runner idles while the trial trains and the trial waits while it
+        # evaluates, so it takes a token CPU share off the trial's process: a trial still asks for
+        # whole CPUs, and two trials keep sharing two.
+        config.evaluation(evaluation_num_env_runners=1, evaluation_config={
+            "explore": False, "env_config": settings.env_config, "num_cpus_per_env_runner": EVALUATION_RUNNER_CPUS})
+        config.resources(num_cpus_for_main_process=1.0 - EVALUATION_RUNNER_CPUS)
+        if settings.num_learners == 0:  # the learner lives in the trial's process and sizes its bundle
+            config.learners(num_cpus_per_learner=1.0 - EVALUATION_RUNNER_CPUS)
+    else:
+        config.evaluation(evaluation_num_env_runners=0, evaluation_config={
+            "explore": False, "env_config": {**settings.env_config, **dict(settings.env.evaluation_env_config)}})
+    return config
 
 
 def run_training(
