@@ -12,13 +12,14 @@ $(BIN)/python:
 
 # constraints.txt pins every package (torch to the CPU build); OmniSafe goes in with --no-deps
 # because its own pins do not install on Python 3.11 (docs/design.md, "Other libraries' pitfalls").
-# uv installs exactly what pip would from the same pins, in seconds instead of minutes; it reads
-# no pip configuration, so pip's find-links (where a local torch wheel may lie) are passed on.
+# uv installs exactly what pip would from the same pins, in seconds instead of minutes. It reads
+# no pip configuration, so PIP_FIND_LINKS (where a local torch wheel may lie) is passed on; where
+# uv still cannot install (an index only pip is configured for), pip does it.
 UV := $(BIN)/uv pip install --python $(BIN)/python $(foreach links,$(PIP_FIND_LINKS),--find-links $(links)) -c constraints.txt
 $(INSTALLED): $(BIN)/python pyproject.toml constraints.txt
-	$(BIN)/pip install --disable-pip-version-check -q uv==0.9.30
-	$(UV) -e ".[dev,omnisafe]"
-	$(UV) --no-deps omnisafe==0.5.0
+	($(BIN)/pip install --disable-pip-version-check -q uv==0.9.30 && $(UV) -e ".[dev,omnisafe]") || \
+		$(BIN)/pip install --disable-pip-version-check -c constraints.txt -e ".[dev,omnisafe]"
+	$(BIN)/pip install --disable-pip-version-check -q -c constraints.txt --no-deps omnisafe==0.5.0
 	touch $(INSTALLED)
 
 install: $(INSTALLED)
