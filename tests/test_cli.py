@@ -137,6 +137,21 @@ def test_compare_runs_the_seeds_from_first_seed_on(tmp_path, monkeypatch, capsys
     assert run_cli([*base, "--first-seed", "-1"]) == EXIT_BAD_INPUT
 
 
+@pytest.mark.parametrize("episodes_done, code, says", [(10, 0, "prefvec train: done."),
+                                                        (4, 1, "prefvec train: stopped at 4 of 10 episodes.")])
+def test_train_says_whether_it_reached_its_budget_or_was_stopped(tmp_path, monkeypatch, capsys,
+                                                                 episodes_done, code, says):
+    from rllib_prefvec.harness import training
+
+    def stopped_or_done(**kwargs):
+        return training.TrainingOutcome(str(tmp_path), str(tmp_path / "trial"), None,
+                                        {"episodes_total": episodes_done}, None, [])
+
+    monkeypatch.setattr(training, "run_training", stopped_or_done)
+    assert main(["train", "--env", "gridworld", "--algo", "dqn", "--episodes", "10", "--storage", str(tmp_path)]) == code
+    assert says in capsys.readouterr().out
+
+
 def test_env_options_the_env_does_not_take_are_one_line_errors_before_ray_starts(tmp_path, capsys):
     base = ["--env", "gridworld", "--episodes", "10", "--storage", str(tmp_path)]
     cases = [(["train", "--algo", "dqn", *base, "--env-set", "no_such_option=1"], "does not take the env options"),

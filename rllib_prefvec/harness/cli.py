@@ -353,6 +353,11 @@ def _train(args: argparse.Namespace) -> int:
             print(f"prefvec train: the env raised:\n{env_traceback}", file=sys.stderr)
         print(f"prefvec train: partial results are in {outcome.trial_path}", file=sys.stderr)
         return EXIT_TRIAL_FAILED
+    episodes_done = int(outcome.last_result.get("episodes_total", 0))
+    if episodes_done < args.episodes:  # Ctrl-C or SIGTERM
+        print(f"prefvec train: stopped at {episodes_done} of {args.episodes} episodes. Results: "
+              f"{outcome.experiment_path}\n  `prefvec compare` runs continue with --resume; a train run starts again")
+        return EXIT_TRIAL_FAILED
     print(f"prefvec train: done. Results: {outcome.experiment_path}")
     print(f"  metrics per iteration: {outcome.trial_path}/progress.csv and result.json")
     print(f"  final checkpoint:      {outcome.checkpoint_path}")
