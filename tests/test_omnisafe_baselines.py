@@ -8,18 +8,20 @@ import numpy as np
 import pytest
 
 from baselines import omnisafe_runner
-from baselines.omnisafe_cmdp import (
+from baselines.omnisafe_actions import (
     ACTION_KINDS,
     ARGMAX,
-    DEFAULT_COST_LIMIT,
-    OMNISAFE_ENV_IDS,
     ORDINAL,
-    ConstrainedEnv,
-    adapter_env_config,
     argmax_box_to_discrete,
     box_action_dim,
     box_to_discrete,
     ordinal_box_to_discrete,
+)
+from baselines.omnisafe_cmdp import (
+    DEFAULT_COST_LIMIT,
+    OMNISAFE_ENV_IDS,
+    ConstrainedEnv,
+    adapter_env_config,
     resolve_env_entry,
     reward_and_cost,
     set_process_env_config,

@@ -19,12 +19,12 @@ import pytest
 import torch
 
 from baselines import omnisafe_runner
+from baselines.omnisafe_actions import categorical_to_discrete
 from baselines.omnisafe_cmdp import (
     DEFAULT_COST_LIMIT,
     PAPER_COLLISION_COST,
     PAPER_COST_LIMIT,
     ConstrainedEnv,
-    categorical_to_discrete,
     matched_reward_and_cost,
     paper_reward_and_cost,
     reward_and_cost,
