@@ -120,7 +120,9 @@ def unfinished_trials(output: str) -> list[str]:
 def test_a_comparison_stopped_by_sigterm_resumes_without_redoing_finished_trials(tmp_path):
     # SIGTERM (`kill PID`) must stop the run as Ctrl+C does: the driver reports which trials are
     # unfinished and exits; Ray's own SIGTERM handler would kill it on the spot.
-    episodes = 1000
+    # Unloaded, the second trial ran ~650 episodes between the signal and its stop: a budget of
+    # 2,000 keeps it well short of done.
+    episodes = 2000
     process = run_comparison_process(tmp_path, episodes, "fresh")
     try:
         deadline = time.monotonic() + 300
