@@ -14,8 +14,9 @@ $(BIN)/python:
 # because its own pins do not install on Python 3.11 (docs/design.md, "Other libraries' pitfalls").
 # uv installs exactly what pip would from the same pins, in seconds instead of minutes. It reads
 # no pip configuration, so PIP_FIND_LINKS (where a local torch wheel may lie) is passed on; where
-# uv still cannot install (an index only pip is configured for), pip does it.
-UV := $(BIN)/uv pip install --python $(BIN)/python $(foreach links,$(PIP_FIND_LINKS),--find-links $(links)) -c constraints.txt
+# uv still cannot install (an index only pip is configured for), pip does it. --compile-bytecode
+# as pip does: under PYTHONDONTWRITEBYTECODE every Ray worker would otherwise compile Ray anew.
+UV := $(BIN)/uv pip install --python $(BIN)/python --compile-bytecode $(foreach links,$(PIP_FIND_LINKS),--find-links $(links)) -c constraints.txt
 $(INSTALLED): $(BIN)/python pyproject.toml constraints.txt
 	($(BIN)/pip install --disable-pip-version-check -q uv==0.9.30 && $(UV) -e ".[dev,omnisafe]") || \
 		$(BIN)/pip install --disable-pip-version-check -c constraints.txt -e ".[dev,omnisafe]"
