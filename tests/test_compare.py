@@ -7,13 +7,12 @@ import signal
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import pytest
 
 from rllib_prefvec.harness.cli import EXIT_BAD_INPUT, EXIT_OK, main
-from rllib_prefvec.harness.compare import latest_experiment, trial_metrics
+from rllib_prefvec.harness.compare import latest_experiment, outcome_of, trial_metrics
 from rllib_prefvec.envs.gridworld import GridWorldEnv
 
 REPOSITORY = Path(__file__).resolve().parents[1]
@@ -92,6 +91,24 @@ def test_rllib_prefvec_and_omnisafe_trials_run_in_one_experiment_with_the_common
     assert (experiment / "report" / "gridworld_curricula.png").stat().st_size > 0
 
 
+def test_the_outcome_lists_trials_stopped_before_their_first_report_as_unfinished(tmp_path):
+    from ray.tune import Result
+
+    def result(name, metrics=None, error=None):
+        return Result(metrics=metrics, checkpoint=None, error=error, path=str(tmp_path / name))
+
+    config = {"algo": "dqn", "episodes": 100, "stop_at_episodes": 50}
+    outcome = outcome_of([
+        result("dqn_seed0", {"config": config, "episodes_total": 51}),  # past --stop-at: done
+        result("dqn_seed1", {"config": config, "episodes_total": 49}),
+        result("dqn_seed2"),  # Ctrl+C while it was being built: no report at all
+        result("dqn_seed3", {"config": config, "episodes_total": 10}, error=RuntimeError("env broke")),
+    ], str(tmp_path), episodes=100)
+    assert outcome.unfinished == ["dqn_seed1", "dqn_seed2"]
+    assert outcome.errors == {"dqn_seed3": "env broke"}
+    assert set(outcome.trial_paths) == {f"dqn_seed{seed}" for seed in range(4)}
+
+
 RUN_ON_ONE_CPU = textwrap.dedent("""
     import json, sys, ray
     from rllib_prefvec.harness.compare import run_comparison
@@ -106,7 +123,7 @@ RUN_ON_ONE_CPU = textwrap.dedent("""
 
 
 def run_comparison_process(storage: Path, episodes: int, mode: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-c", RUN_ON_ONE_CPU, str(storage), str(episodes), mode],
+    return subprocess.Popen([sys.executable, "-u", "-c", RUN_ON_ONE_CPU, str(storage), str(episodes), mode],
                             cwd=REPOSITORY, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True)
 
@@ -120,22 +137,23 @@ def unfinished_trials(output: str) -> list[str]:
 def test_a_comparison_stopped_by_sigterm_resumes_without_redoing_finished_trials(tmp_path):
     # SIGTERM (`kill PID`) must stop the run as Ctrl+C does: the driver reports which trials are
     # unfinished and exits; Ray's own SIGTERM handler would kill it on the spot.
-    # Unloaded, the second trial ran ~650 episodes between the signal and its stop: a budget of
-    # 2,000 keeps it well short of done.
+    # On one CPU the second trial starts once the first is done. The signal goes at the second
+    # trial's first progress line on the driver's output (the trial folders on disk are written
+    # late and at varying times, so waiting for them let the trial finish first on a fast machine).
+    # Unloaded, the trial went from ~130 episodes at its first line to ~770 at its stop.
     episodes = 2000
     process = run_comparison_process(tmp_path, episodes, "fresh")
+    lines = []
     try:
-        deadline = time.monotonic() + 300
-        while time.monotonic() < deadline:  # stop once the first trial is done and the second has begun
-            experiments = list(tmp_path.glob("compare_gridworld_*"))
-            if experiments and progress_rows(experiments[0] / "prefvec_d_seed1"):
+        for line in process.stdout:  # ends when the driver exits
+            lines.append(line)
+            if line.startswith("[prefvec_d_seed1] episodes"):
                 break
-            assert process.poll() is None, process.stdout.read()[-3000:]
-            time.sleep(0.2)
         else:
-            pytest.fail("the second trial never started")
+            pytest.fail("the second trial never reported:\n" + "".join(lines)[-3000:])
         os.kill(process.pid, signal.SIGTERM)  # the driver alone, as `kill PID` does
-        output, _ = process.communicate(timeout=120)
+        rest, _ = process.communicate(timeout=120)
+        output = "".join(lines) + rest
     finally:
         if process.poll() is None:
             os.killpg(process.pid, signal.SIGKILL)

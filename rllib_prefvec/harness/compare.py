@@ -235,6 +235,25 @@ def _trial_name(trial) -> str:
     return f"{trial.config['algo']}_seed{trial.config['seed']}"
 
 
+def outcome_of(results, experiment_path: str, episodes: int) -> ComparisonOutcome:
+    """Sort a finished or stopped ``tuner.fit()``'s trials into done, failed and unfinished.
+
+    A trial stopped before its first report (Ctrl+C while it is being built) has no config and no
+    metrics in its result: it is unfinished. Its folder is named by ``_trial_name``.
+    """
+    trial_paths, errors, unfinished = {}, {}, []
+    for result in results:
+        label = Path(result.path).name
+        trial_paths[label] = result.path
+        metrics = result.metrics or {}
+        target = (result.config or {}).get("stop_at_episodes", episodes)
+        if result.error is not None:
+            errors[label] = str(result.error)
+        elif metrics.get("episodes_total", 0) < target and not metrics.get("omnisafe", {}).get("finished"):
+            unfinished.append(label)
+    return ComparisonOutcome(experiment_path, trial_paths, errors, sorted(unfinished))
+
+
 # What a resumed comparison must have been started with, beside its algorithms and seeds.
 RESUME_KEYS = ("episodes", "stop_at_episodes", "baselines", "env_options", "time_limit", "prefvec_training",
                "prefvec_curriculum")
@@ -387,17 +406,7 @@ def run_comparison(
             )
         with sigterm_stops_like_ctrl_c():
             results = tuner.fit()
-        trial_paths, errors, unfinished = {}, {}, []
-        for result in results:
-            label = f"{result.config['algo']}_seed{result.config['seed']}"
-            trial_paths[label] = result.path
-            target = result.config.get("stop_at_episodes", result.config["episodes"])
-            if result.error is not None:
-                errors[label] = str(result.error)
-            elif (result.metrics or {}).get("episodes_total", 0) < target and not (
-                    (result.metrics or {}).get("omnisafe", {}).get("finished")):
-                unfinished.append(label)
-        return ComparisonOutcome(str(experiment_path), trial_paths, errors, sorted(unfinished))
+        return outcome_of(results, str(experiment_path), episodes)
     finally:
         if started_ray:
             ray.shutdown()
