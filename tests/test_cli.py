@@ -119,6 +119,37 @@ def test_prefvec_settings_parse_as_json_and_unknown_ones_are_refused_before_ray_
     assert "ray" not in sys.modules or not sys.modules["ray"].is_initialized()
 
 
+def test_omnisafe_settings_nest_reach_the_comparison_and_unknown_ones_are_refused(tmp_path, monkeypatch, capsys):
+    from rllib_prefvec.harness import compare
+    from rllib_prefvec.harness.cli import parse_nested_settings
+
+    assert parse_nested_settings(["algo_cfgs.steps_per_epoch=20000", "algo_cfgs.update_iters=1", "seed=3"],
+                                 "--omnisafe-set") == {"algo_cfgs": {"steps_per_epoch": 20000, "update_iters": 1},
+                                                       "seed": 3}
+    with pytest.raises(ValueError, match="sets 'algo_cfgs' both as a value and as a group"):
+        parse_nested_settings(["algo_cfgs=1", "algo_cfgs.update_iters=1"], "--omnisafe-set")
+    calls = []
+
+    def record(**kwargs):
+        calls.append(kwargs["omnisafe_settings"])
+        return compare.ComparisonOutcome(str(tmp_path), {}, {}, [])
+
+    monkeypatch.setattr(compare, "run_comparison", record)
+    base = ["compare", "--env", "gridworld", "--episodes", "10", "--storage", str(tmp_path), "--baselines", "paper"]
+    assert main([*base, "--algos", "dqn,cpo", "--omnisafe-set", "algo_cfgs.steps_per_epoch=20000"]) == 0
+    assert calls == [{"algo_cfgs": {"steps_per_epoch": 20000}}]
+    for algos, setting, says in [
+        ("cpo", "algo_cfgs.bogus=1", "--omnisafe-set: custom_cfgs key 'algo_cfgs.bogus' is not an OmniSafe setting"),
+        ("p3o", "algo_cfgs.steps_per_epoch=5", "--omnisafe-set: steps_per_epoch must be at least the env's time limit"),
+        ("dqn", "algo_cfgs.update_iters=1", "--omnisafe-set applies to OmniSafe's algorithms (cpo, p3o)"),
+    ]:
+        assert run_cli([*base, "--algos", algos, "--omnisafe-set", setting]) == EXIT_BAD_INPUT
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and says in err, err
+    assert calls == [{"algo_cfgs": {"steps_per_epoch": 20000}}]
+    assert "ray" not in sys.modules or not sys.modules["ray"].is_initialized()
+
+
 def test_compare_runs_the_seeds_from_first_seed_on(tmp_path, monkeypatch, capsys):
     from rllib_prefvec.harness import compare
 

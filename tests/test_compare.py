@@ -63,7 +63,7 @@ def test_rllib_prefvec_and_omnisafe_trials_run_in_one_experiment_with_the_common
     # --set / --curriculum reach the PrefVeC trial alone (DQN has no psi_network to take).
     code = main(["compare", "--env", "gridworld", "--algos", "prefvec_d,dqn,cpo", "--seeds", "1", "--episodes", "40",
                  "--eval-episodes", "4", "--storage", str(tmp_path), "--set", "psi_network=shared",
-                 "--curriculum", "max_tasks=2"])
+                 "--curriculum", "max_tasks=2", "--omnisafe-set", "algo_cfgs.update_iters=2"])
     assert code == EXIT_OK, capsys.readouterr().err[-3000:]
     (experiment,) = tmp_path.iterdir()
     trials = {path.name: path for path in experiment.iterdir() if (path / "progress.csv").exists()}
@@ -80,6 +80,10 @@ def test_rllib_prefvec_and_omnisafe_trials_run_in_one_experiment_with_the_common
         params = json.loads((trial / "params.json").read_text())
         assert params["algo"] == name.split("_seed")[0]
         assert params["prefvec_training"] == {"psi_network": "shared"} and params["prefvec_curriculum"] == {"max_tasks": 2}
+        assert params["omnisafe_settings"] == {"algo_cfgs": {"update_iters": 2}}
+    # --omnisafe-set reached OmniSafe's own config (its default update_iters is 10).
+    (omnisafe_config,) = (trials["cpo_seed0"] / "omnisafe").glob("*/*/config.json")
+    assert json.loads(omnisafe_config.read_text())["algo_cfgs"]["update_iters"] == 2
     # Two tasks (the default is 6): the curriculum ends in task 1, never beyond.
     prefvec_rows = progress_rows(trials["prefvec_d_seed0"])
     assert max(int(float(row["curriculum/task"])) for row in prefvec_rows) == 1

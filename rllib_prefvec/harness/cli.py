@@ -76,6 +76,42 @@ def parse_settings(pairs: Sequence[str], flag: str) -> dict:
     return settings
 
 
+def parse_nested_settings(pairs: Sequence[str], flag: str) -> dict:
+    """``["algo_cfgs.update_iters=2"]`` -> ``{"algo_cfgs": {"update_iters": 2}}``: dotted names nest."""
+    nested: dict = {}
+    for name, value in parse_settings(pairs, flag).items():
+        *parents, leaf = name.split(".")
+        if not all(parents) or not leaf:
+            raise ValueError(f"{flag} expects NAME=VALUE with a dotted NAME such as algo_cfgs.update_iters; got {name!r}")
+        node = nested
+        for parent in parents:
+            node = node.setdefault(parent, {})
+            if not isinstance(node, dict):
+                raise ValueError(f"{flag} sets {parent!r} both as a value and as a group")
+        node[leaf] = value
+    return nested
+
+
+def _check_omnisafe_settings(args: argparse.Namespace, algos: Sequence[str]) -> dict:
+    """``--omnisafe-set``'s nested settings, checked against each OmniSafe algorithm's own config."""
+    settings = parse_nested_settings(args.omnisafe_set, "--omnisafe-set")
+    if not settings:
+        return settings
+    omnisafe_algos = [algo for algo in algos if get_algorithm(algo).kind == "omnisafe"]
+    if not omnisafe_algos:
+        raise ValueError("--omnisafe-set applies to OmniSafe's algorithms (cpo, p3o), and --algos has none")
+    from baselines.omnisafe_runner import make_run_spec
+
+    for algo in omnisafe_algos:
+        try:
+            make_run_spec(algo, args.env, args.episodes, 0, os.devnull, custom_cfgs=settings, preset=args.baselines)
+        except KeyError as error:  # a KeyError's text is its repr: unquote it
+            raise ValueError(f"--omnisafe-set: {error.args[0]}") from None
+        except ValueError as error:
+            raise ValueError(f"--omnisafe-set: {error}") from None
+    return settings
+
+
 def _add_trial_options(parser: argparse.ArgumentParser) -> None:
     """The options ``train`` and ``compare`` share for each trial."""
     parser.add_argument("--num-learners", type=_non_negative_int, default=0,
@@ -170,6 +206,9 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--curriculum", action="append", default=[], metavar="NAME=VALUE",
                          help="a PrefVeCConfig.curriculum() setting for the PrefVeC variants, e.g. "
                               "--curriculum max_tasks=3")
+    compare.add_argument("--omnisafe-set", action="append", default=[], metavar="NAME=VALUE",
+                         help="an OmniSafe setting for cpo and p3o (custom_cfgs; JSON value, dotted name), e.g. "
+                              "--omnisafe-set algo_cfgs.steps_per_epoch=20000; repeat for several")
     compare.add_argument("--resume", action="store_true",
                          help="continue the newest interrupted comparison of --env in --storage; finished "
                               "trials are not redone")
@@ -248,6 +287,7 @@ def _compare(args: argparse.Namespace) -> int:
         check_num_learners(algos, args.num_learners)
         training, curriculum = parse_settings(args.set, "--set"), parse_settings(args.curriculum, "--curriculum")
         env_options = _check_env_options(args)
+        omnisafe_settings = _check_omnisafe_settings(args, algos)
         if args.address is not None:
             check_cluster_address(args.address)
     except (ValueError, ConnectionError) as error:
@@ -268,7 +308,7 @@ def _compare(args: argparse.Namespace) -> int:
             eval_interval_episodes=args.eval_interval, eval_episodes=args.eval_episodes, resume=args.resume,
             time_limit=args.time_limit, stop_at_episodes=args.stop_at, num_learners=args.num_learners,
             prefvec_training=training, prefvec_curriculum=curriculum, baselines=args.baselines,
-            env_options=env_options,
+            env_options=env_options, omnisafe_settings=omnisafe_settings,
         )
     except (ValueError, ConnectionError) as error:
         print(f"prefvec compare: error: {error}", file=sys.stderr)

@@ -112,7 +112,7 @@ def _run_omnisafe_trial(config: dict[str, Any], trial_dir: str) -> None:
     run(config["algo"], config["env"], config["episodes"], config["seed"], os.path.join(trial_dir, "omnisafe"),
         threads=1, eval_interval=config["eval_interval_episodes"], eval_episodes=config["eval_episodes"],
         env_config={"time_limit": config.get("time_limit", "terminal"), **(config.get("env_options") or {})},
-        preset=config.get("baselines", "matched"),
+        preset=config.get("baselines", "matched"), custom_cfgs=config.get("omnisafe_settings") or None,
         on_record=lambda record: tune.report(omnisafe_metrics(record)))
 
 
@@ -256,7 +256,7 @@ def outcome_of(results, experiment_path: str, episodes: int) -> ComparisonOutcom
 
 # What a resumed comparison must have been started with, beside its algorithms and seeds.
 RESUME_KEYS = ("episodes", "stop_at_episodes", "baselines", "env_options", "time_limit", "prefvec_training",
-               "prefvec_curriculum")
+               "prefvec_curriculum", "omnisafe_settings")
 
 
 def experiment_settings(experiment: Path) -> dict[str, Any] | None:
@@ -268,7 +268,8 @@ def experiment_settings(experiment: Path) -> dict[str, Any] | None:
     first = trials[0]
     # Experiments from before a key existed ran its default.
     defaults = {"stop_at_episodes": first.get("episodes"), "baselines": "matched", "env_options": {},
-                "time_limit": "terminal", "prefvec_training": {}, "prefvec_curriculum": {}}
+                "time_limit": "terminal", "prefvec_training": {}, "prefvec_curriculum": {},
+                "omnisafe_settings": {}}
     return {"algos": sorted({params["algo"] for params in trials}), "seeds": sorted({params["seed"] for params in trials}),
             **{key: first.get(key, defaults.get(key)) for key in RESUME_KEYS}}
 
@@ -303,6 +304,7 @@ def run_comparison(
     prefvec_curriculum: dict[str, Any] | None = None,
     baselines: str = "matched",
     env_options: dict[str, Any] | None = None,
+    omnisafe_settings: dict[str, Any] | None = None,
 ) -> ComparisonOutcome:
     """Train every algorithm of ``algos`` with every seed of ``seeds`` on ``env`` in one Tune run.
 
@@ -331,6 +333,8 @@ def run_comparison(
             ratio) or ``"paper"`` (PPO, SAC, CPO and P3O as the paper's authors ran them).
         env_options: more keyword arguments of the env for every trial, e.g. ``{"target_preference":
             [-100.0, 1.0]}`` (``TrialSettings.env_options``).
+        omnisafe_settings: OmniSafe ``custom_cfgs`` for the cpo and p3o trials, merged over the
+            preset's, e.g. ``{"algo_cfgs": {"steps_per_epoch": 20000}}``.
     """
     env_entry = get_env(env)
     check_time_limit_mode(time_limit)
@@ -350,7 +354,7 @@ def run_comparison(
     wanted = {"algos": sorted(algos), "seeds": sorted(seeds), "episodes": episodes,
               "stop_at_episodes": stop_at_episodes or episodes, "baselines": baselines, "env_options": env_options,
               "time_limit": time_limit, "prefvec_training": dict(prefvec_training or {}),
-              "prefvec_curriculum": dict(prefvec_curriculum or {})}
+              "prefvec_curriculum": dict(prefvec_curriculum or {}), "omnisafe_settings": dict(omnisafe_settings or {})}
     previous = latest_experiment(storage_path, env, wanted) if resume else None
     if resume and previous is None:
         newest = latest_experiment(storage_path, env)
@@ -388,6 +392,7 @@ def run_comparison(
                     "num_learners": num_learners,
                     "prefvec_training": dict(prefvec_training or {}),
                     "prefvec_curriculum": dict(prefvec_curriculum or {}),
+                    "omnisafe_settings": dict(omnisafe_settings or {}),
                     "baselines": baselines,
                     "env_options": env_options,
                 },
