@@ -320,7 +320,7 @@ def test_resume_continues_the_experiment_started_with_the_same_settings_and_name
     seed0 = experiment("20261218-100000", [0])  # started before --baselines existed: "matched"
     seeds12 = experiment("20261218-110000", [1, 2], baselines="matched", env_options={})
     wanted = {"algos": ["dqn"], "episodes": 10, "stop_at_episodes": 10, "baselines": "matched", "env_options": {},
-              "time_limit": "terminal", "prefvec_training": {}, "prefvec_curriculum": {}}
+              "time_limit": "terminal", "prefvec_training": {}, "prefvec_curriculum": {}, "omnisafe_settings": {}}
     assert latest_experiment(tmp_path, "gridworld", {**wanted, "seeds": [0]}) == seed0
     assert latest_experiment(tmp_path, "gridworld", {**wanted, "seeds": [1, 2]}) == seeds12
     assert latest_experiment(tmp_path, "gridworld") == seeds12
