@@ -146,14 +146,33 @@ def train_to_budget(algo) -> None:
         pass
 
 
+def trained_dqn_outcomes() -> tuple[int, int]:
+    """Greedy (successes, falls) of RLlib DQN with the settings every comparison gives it, the same budget and warm-up."""
+    import torch
+
+    from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
+
+    dqn_config = build_algorithm_config("dqn", TrialSettings(env=get_env(LEDGE), episodes=BUDGET, seed=0))
+    algo = dqn_config.training(**WARM_UP).evaluation(evaluation_interval=None).build_algo()
+    try:
+        train_to_budget(algo)
+        module = algo.get_module()
+        return greedy_outcomes(lambda observation: int(
+            module.forward_inference({"obs": torch.as_tensor(observation)[None]})["actions"][0]))
+    finally:
+        algo.stop()
+
+
 @pytest.mark.integration
 def test_prefvec_d_solves_the_ledge_from_python_and_rllib_dqn_does_not(two_cpu_ray):
+    import ray
     import torch
 
     from rllib_prefvec import PrefVeCConfig
     from rllib_prefvec.envs.tune_registration import register_tune_env
-    from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
 
+    # DQN trains in a Ray task on the second CPU while PrefVeC_D trains here.
+    dqn_outcomes = ray.remote(num_cpus=1)(trained_dqn_outcomes).remote()
     config = (PrefVeCConfig().environment(register_tune_env(LEDGE))
               .curriculum(mode="dynamic", budget_episodes=BUDGET).training(**WARM_UP)
               .evaluation(evaluation_interval=None).debugging(seed=0))
@@ -164,16 +183,7 @@ def test_prefvec_d_solves_the_ledge_from_python_and_rllib_dqn_does_not(two_cpu_r
         prefvec = greedy_outcomes(lambda observation: int(module.gpi_actions(torch.as_tensor(observation)[None])[0]))
     finally:
         algo.stop()
-    # RLlib DQN with the settings every comparison gives it, the same budget and warm-up.
-    dqn_config = build_algorithm_config("dqn", TrialSettings(env=get_env(LEDGE), episodes=BUDGET, seed=0))
-    algo = dqn_config.training(**WARM_UP).evaluation(evaluation_interval=None).build_algo()
-    try:
-        train_to_budget(algo)
-        module = algo.get_module()
-        dqn = greedy_outcomes(lambda observation: int(
-            module.forward_inference({"obs": torch.as_tensor(observation)[None]})["actions"][0]))
-    finally:
-        algo.stop()
+    dqn = ray.get(dqn_outcomes)
     # Measured 2026-12-18 over seeds 0, 1, 2: PrefVeC_D 50, 46 and 50 of 50 with no fall; DQN 0 in each.
     assert prefvec[0] >= 45 and prefvec[1] == 0, prefvec
     assert dqn[0] <= 5, dqn
