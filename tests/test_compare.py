@@ -307,6 +307,21 @@ def test_a_checkpoint_cut_off_mid_write_resumes_from_the_one_kept_before_it(tmp_
         ray.shutdown()
 
 
+def test_an_experiment_stopped_before_some_trials_started_still_has_all_its_algorithms_and_seeds(tmp_path):
+    from rllib_prefvec.harness.compare import experiment_settings
+
+    # Tune makes every trial's folder when the run starts; params.json only once a trial starts.
+    experiment = tmp_path / "compare_gridworld_20261221-025147"
+    for label in ("ppo_seed0", "cpo_seed0", "ppo_seed1", "cpo_seed1", "prefvec_d_per_seed1"):
+        (experiment / label).mkdir(parents=True)
+    (experiment / "report").mkdir()
+    (experiment / "ppo_seed0" / "params.json").write_text(json.dumps(
+        {"algo": "ppo", "seed": 0, "episodes": 20000, "baselines": "paper"}))
+    settings = experiment_settings(experiment)
+    assert settings["algos"] == ["cpo", "ppo", "prefvec_d_per"] and settings["seeds"] == [0, 1]
+    assert settings["baselines"] == "paper" and settings["stop_at_episodes"] == 20000
+
+
 def test_resume_continues_the_experiment_started_with_the_same_settings_and_names_the_newest_otherwise(tmp_path, capsys):
     def experiment(name, seeds, **extra):
         folder = tmp_path / f"compare_gridworld_{name}"

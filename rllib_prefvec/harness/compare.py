@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import tempfile
 import time
 import warnings
@@ -259,8 +260,18 @@ RESUME_KEYS = ("episodes", "stop_at_episodes", "baselines", "env_options", "time
                "prefvec_curriculum", "omnisafe_settings")
 
 
+TRIAL_FOLDER = re.compile(r"^(?P<algo>.+)_seed(?P<seed>\d+)$")  # what _trial_name makes
+
+
 def experiment_settings(experiment: Path) -> dict[str, Any] | None:
-    """The algorithms, seeds and ``RESUME_KEYS`` an experiment's trials were started with (their params.json)."""
+    """The algorithms, seeds and ``RESUME_KEYS`` an experiment was started with.
+
+    Algorithms and seeds come from the trial folders, which Tune makes for every trial when the
+    run starts, so trials that never started count too; the other settings from the params.json
+    of those that did (the same in each: one run has one param space).
+    """
+    folders = [TRIAL_FOLDER.match(path.name) for path in experiment.iterdir() if path.is_dir()]
+    folders = [match for match in folders if match]
     trials = [json.loads(path.read_text()) for path in sorted(experiment.glob("*/params.json"))]
     trials = [params for params in trials if "algo" in params]
     if not trials:
@@ -270,7 +281,8 @@ def experiment_settings(experiment: Path) -> dict[str, Any] | None:
     defaults = {"stop_at_episodes": first.get("episodes"), "baselines": "matched", "env_options": {},
                 "time_limit": "terminal", "prefvec_training": {}, "prefvec_curriculum": {},
                 "omnisafe_settings": {}}
-    return {"algos": sorted({params["algo"] for params in trials}), "seeds": sorted({params["seed"] for params in trials}),
+    return {"algos": sorted({match["algo"] for match in folders}),
+            "seeds": sorted({int(match["seed"]) for match in folders}),
             **{key: first.get(key, defaults.get(key)) for key in RESUME_KEYS}}
 
 
