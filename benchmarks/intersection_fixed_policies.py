@@ -9,8 +9,9 @@ policies arrive, crash or run out of time. The script runs on either version:
 
 A venv for 1.5 on Python 3.11: ``pip install "setuptools<66" "wheel<0.40"``, ``pip install
 gym==0.21.0 --no-build-isolation``, then ``numpy==1.26.4 "pandas<2" highway-env==1.5 pygame scipy
-matplotlib``. highway-env 1.5 still uses ``np.float``, which numpy 1.24 removed: the script puts it
-back (as Python's ``float``, what the alias was) before importing highway-env.
+matplotlib``. highway-env 1.5 still uses ``np.float`` and ``np.int``, which numpy 1.24 removed: the
+script puts them back (as Python's ``float`` and ``int``, what the aliases were) before importing
+highway-env.
 
 Policies: ``faster`` (always action 2), ``idle`` (always 1; the ego starts at the top target
 speed, so it drives as ``faster`` does) and ``random`` (uniform, one generator seeded 0). Episode k
@@ -24,8 +25,9 @@ import json
 
 import numpy as np
 
-if not hasattr(np, "float"):
-    np.float = float  # highway-env 1.5's alias; numpy 1.24 removed it
+for alias, builtin in (("float", float), ("int", int)):  # highway-env 1.5's aliases; numpy 1.24 removed them
+    if not hasattr(np, alias):
+        setattr(np, alias, builtin)
 
 import highway_env  # noqa: E402
 from highway_env.envs import IntersectionEnv  # noqa: E402
