@@ -343,3 +343,66 @@ def test_resume_continues_the_experiment_started_with_the_same_settings_and_name
                  "--baselines", "paper", "--resume", "--storage", str(tmp_path)])
     err = capsys.readouterr().err
     assert code == EXIT_BAD_INPUT and "was started with these settings; the newest, compare_gridworld_20261218-110000" in err
+
+
+def result_rows(trial_dir: Path) -> list[dict]:
+    return [json.loads(line) for line in (trial_dir / "result.json").read_text().splitlines() if line.strip()]
+
+
+@pytest.mark.integration
+def test_resume_with_a_later_stop_at_continues_finished_trials_from_their_checkpoints(tmp_path):
+    import ray
+
+    from rllib_prefvec.harness.compare import EPISODES_FILE, experiment_settings, run_comparison
+    from rllib_prefvec.harness.report import load_trials
+
+    # 3,000 episodes over 6 tasks: a switch every 500 episodes. No updates, so each run only samples
+    # (~150 episodes per iteration).
+    def compare(stop_at):
+        return run_comparison(env="gridworld", algos=["prefvec_d"], seeds=[0], episodes=3000, storage=tmp_path,
+                              eval_episodes=2, resume=stop_at != 600, stop_at_episodes=stop_at,
+                              prefvec_training={"num_steps_sampled_before_learning_starts": 10**9})
+
+    ray.init(num_cpus=1, include_dashboard=False)
+    try:
+        first = compare(600)
+        (experiment,) = tmp_path.glob("compare_gridworld_*")
+        trial = experiment / "prefvec_d_seed0"
+        before = result_rows(trial)
+        assert first.unfinished == [] and 600 <= before[-1]["episodes_total"] < 1200
+        assert before[-1]["curriculum"]["task"] == 1
+        (checkpoint,) = [path for path in trial.glob("checkpoint_*") if (path / EPISODES_FILE).exists()][-1:]
+
+        continued = compare(1200)
+        rows = result_rows(trial)
+        assert continued.unfinished == [] and continued.experiment_path == str(experiment)
+        assert list(tmp_path.glob("compare_gridworld_*")) == [experiment]
+        assert rows[: len(before)] == before  # the first run's rows stay, the new ones follow them
+        new = rows[len(before):]
+        assert new[0]["episodes_total"] > before[-1]["episodes_total"]  # from the checkpoint, not from 0
+        assert new[0]["training_iteration"] == before[-1]["training_iteration"] + 1
+        assert new[-1]["episodes_total"] >= 1200 and new[-1]["curriculum"]["task"] == 2
+        assert experiment_settings(experiment)["stop_at_episodes"] == 1200
+        assert load_trials(experiment)[0].settings["stop_at_episodes"] == 1200
+
+        again = compare(1200)  # nothing left to do: the trial is not resumed again
+        assert again.unfinished == [] and result_rows(trial) == rows
+        with pytest.raises(ValueError, match="no comparison of 'gridworld' .* was started with these settings"):
+            compare(900)  # an earlier stop than the experiment ran to is not a continuation
+    finally:
+        ray.shutdown()
+
+
+def test_a_comparison_with_omnisafe_trials_is_not_continued_past_its_stop(tmp_path):
+    from rllib_prefvec.harness.compare import run_comparison
+
+    folder = tmp_path / "compare_gridworld_20261221-100000"
+    for algo in ("cpo", "dqn"):
+        (folder / f"{algo}_seed0").mkdir(parents=True)
+        params = {"algo": algo, "seed": 0, "episodes": 100, "stop_at_episodes": 10}
+        (folder / f"{algo}_seed0" / "params.json").write_text(json.dumps(params))
+    (folder / "tuner.pkl").write_bytes(b"")  # what Tune.can_restore looks for
+    with pytest.raises(ValueError, match=r"cannot take compare_gridworld_20261221-100000 past .* OmniSafe trials \(cpo\)"):
+        run_comparison(env="gridworld", algos=["cpo", "dqn"], seeds=[0], episodes=100, storage=tmp_path,
+                       resume=True, stop_at_episodes=20)
+    assert not (folder / "stop_at.json").exists()

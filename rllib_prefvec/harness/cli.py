@@ -211,7 +211,8 @@ def build_parser() -> argparse.ArgumentParser:
                               "--omnisafe-set algo_cfgs.steps_per_epoch=20000; repeat for several")
     compare.add_argument("--resume", action="store_true",
                          help="continue the newest interrupted comparison of --env in --storage; finished "
-                              "trials are not redone")
+                              "trials are not redone. With a later --stop-at than it was started with, its "
+                              "trials continue from their last checkpoints to the new one")
 
     report = commands.add_parser("report", help="tables (markdown, CSV) and plots of a comparison experiment")
     report.add_argument("experiment", nargs="+",

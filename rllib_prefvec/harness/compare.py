@@ -30,6 +30,7 @@ from rllib_prefvec.algorithm.variants import check_static_curriculum
 from rllib_prefvec.envs.user_envs import check_env_options
 from rllib_prefvec.harness.training import ProgressPrinter, TrialSettings, build_algorithm_config
 from rllib_prefvec.harness.registry import check_baseline_preset, folder_name, get_algorithm, get_env, is_prefvec
+from rllib_prefvec.harness.results import STOP_AT_FILE, last_episodes_total, recorded_stop_at
 
 # What every trial reports to Tune (docs/design.md, "Result keys"); PrefVeC adds its curriculum and replay share.
 COMMON_KEYS = ("episodes_total", "env_steps_total", "collision_rate", "success_rate", "episode_return_mean")
@@ -38,6 +39,7 @@ CHECKPOINT_INTERVAL_S = 120.0
 CHECKPOINTS_KEPT = 2
 OUTCOME_METRICS_FILE = "outcome_metrics.json"
 MANIFEST_FILE = "checkpoint_manifest.json"
+EPISODES_FILE = "episodes_total.json"
 EXPERIMENT_PREFIX = "compare_"
 
 
@@ -122,12 +124,15 @@ def _outcome_metrics(algorithm) -> list[EpisodeOutcomeMetrics]:
     return [callback for callback in callbacks if isinstance(callback, EpisodeOutcomeMetrics)]
 
 
-def save_trial(algorithm, directory: str) -> None:
-    """The algorithm's checkpoint, the metrics callback's window and evaluation schedule, and last a
-    manifest of every file's size, by which a restore tells a whole checkpoint from a cut-off one."""
+def save_trial(algorithm, directory: str, episodes_total: int | None = None) -> None:
+    """The algorithm's checkpoint, the metrics callback's window and evaluation schedule, the
+    episodes trained so far, and last a manifest of every file's size, by which a restore tells a
+    whole checkpoint from a cut-off one."""
     algorithm.save_to_path(directory)
     states = [callback.get_state() for callback in _outcome_metrics(algorithm)]
     Path(directory, OUTCOME_METRICS_FILE).write_text(json.dumps(states))
+    if episodes_total is not None:
+        Path(directory, EPISODES_FILE).write_text(json.dumps({"episodes_total": int(episodes_total)}))
     files = {str(path.relative_to(directory)): path.stat().st_size
              for path in sorted(Path(directory).rglob("*")) if path.is_file()}
     Path(directory, MANIFEST_FILE).write_text(json.dumps(files))
@@ -180,24 +185,32 @@ def restore_newest_complete(algorithm, latest: str | Path) -> Path:
     raise RuntimeError(f"no complete checkpoint to resume from in {latest.parent}")
 
 
-def comparison_trainable(config: dict[str, Any]) -> None:
-    """Tune function trainable: trains ``config["algo"]`` on ``config["env"]`` until its episode budget."""
+def comparison_trainable(config: dict[str, Any], stop_at_episodes: int | None = None) -> None:
+    """Tune function trainable: trains ``config["algo"]`` on ``config["env"]`` until its episode budget.
+
+    ``stop_at_episodes`` (bound by ``trainable()``) replaces the config's ``stop_at_episodes``, which
+    Tune keeps as the trial was started: a comparison continued to a later ``--stop-at`` passes it here.
+    """
     trial_dir = tune.get_context().get_trial_dir()
     if get_algorithm(config["algo"]).kind == "omnisafe":
         return _run_omnisafe_trial(config, trial_dir)
     settings = _settings(config, os.path.join(trial_dir, "env_errors") if trial_dir else None)
+    stop_at = stop_at_episodes or config.get("stop_at_episodes", settings.episodes)
     algorithm = _algorithm_config(config, settings).build_algo()
     checkpoint = tune.get_checkpoint()
-    if checkpoint is not None:  # a resumed trial continues where its last complete checkpoint left it
-        restore_newest_complete(algorithm, checkpoint.path)
     try:
+        if checkpoint is not None:  # a resumed trial continues where its last complete checkpoint left it
+            restored = restore_newest_complete(algorithm, checkpoint.path)
+            saved = Path(restored, EPISODES_FILE)
+            if saved.is_file() and json.loads(saved.read_text())["episodes_total"] >= stop_at:
+                return  # resumed with the finished trials (a continued comparison), but this one is done
         last_checkpoint = time.monotonic()
         while True:
             metrics = trial_metrics(algorithm.train())
-            done = metrics["episodes_total"] >= config.get("stop_at_episodes", settings.episodes)
+            done = metrics["episodes_total"] >= stop_at
             if done or time.monotonic() - last_checkpoint >= CHECKPOINT_INTERVAL_S:
                 with tempfile.TemporaryDirectory() as directory:
-                    save_trial(algorithm, directory)
+                    save_trial(algorithm, directory, metrics["episodes_total"])
                     tune.report(metrics, checkpoint=tune.Checkpoint.from_directory(directory))
                 last_checkpoint = time.monotonic()
             else:
@@ -216,9 +229,11 @@ def trial_resources(config: dict[str, Any]) -> tune.PlacementGroupFactory:
     return algorithm_config.algo_class.default_resource_request(algorithm_config)
 
 
-def trainable() -> Any:
-    """The comparison trainable with its per-trial resources (the same object for a run and its resume)."""
-    return tune.with_resources(comparison_trainable, trial_resources)
+def trainable(stop_at_episodes: int | None = None) -> Any:
+    """The comparison trainable with its per-trial resources and the episodes where its trials stop
+    (the same for a run and its resume, but for a resume to a later ``--stop-at``)."""
+    return tune.with_resources(tune.with_parameters(comparison_trainable, stop_at_episodes=stop_at_episodes),
+                               trial_resources)
 
 
 @dataclass
@@ -236,18 +251,20 @@ def _trial_name(trial) -> str:
     return f"{trial.config['algo']}_seed{trial.config['seed']}"
 
 
-def outcome_of(results, experiment_path: str, episodes: int) -> ComparisonOutcome:
+def outcome_of(results, experiment_path: str, episodes: int, stop_at: int | None = None) -> ComparisonOutcome:
     """Sort a finished or stopped ``tuner.fit()``'s trials into done, failed and unfinished.
 
-    A trial stopped before its first report (Ctrl+C while it is being built) has no config and no
-    metrics in its result: it is unfinished. Its folder is named by ``_trial_name``.
+    A trial is done at ``stop_at`` episodes if given, else at the ``stop_at_episodes`` it was started
+    with, else at ``episodes``. A trial stopped before its first report (Ctrl+C while it is being
+    built) has no config and no metrics in its result: it is unfinished. Its folder is named by
+    ``_trial_name``.
     """
     trial_paths, errors, unfinished = {}, {}, []
     for result in results:
         label = Path(result.path).name
         trial_paths[label] = result.path
         metrics = result.metrics or {}
-        target = (result.config or {}).get("stop_at_episodes", episodes)
+        target = stop_at or (result.config or {}).get("stop_at_episodes", episodes)
         if result.error is not None:
             errors[label] = str(result.error)
         elif metrics.get("episodes_total", 0) < target and not metrics.get("omnisafe", {}).get("finished"):
@@ -276,7 +293,7 @@ def experiment_settings(experiment: Path) -> dict[str, Any] | None:
     trials = [params for params in trials if "algo" in params]
     if not trials:
         return None
-    first = trials[0]
+    first = {**trials[0], "stop_at_episodes": recorded_stop_at(experiment) or trials[0].get("stop_at_episodes")}
     # Experiments from before a key existed ran its default.
     defaults = {"stop_at_episodes": first.get("episodes"), "baselines": "matched", "env_options": {},
                 "time_limit": "terminal", "prefvec_training": {}, "prefvec_curriculum": {},
@@ -286,14 +303,49 @@ def experiment_settings(experiment: Path) -> dict[str, Any] | None:
             **{key: first.get(key, defaults.get(key)) for key in RESUME_KEYS}}
 
 
-def latest_experiment(storage: str | Path, env: str, wanted: dict[str, Any] | None = None) -> Path | None:
+def _stops_earlier(settings: dict[str, Any] | None, wanted: dict[str, Any]) -> bool:
+    """Whether ``settings`` are ``wanted`` but for an earlier ``stop_at_episodes``."""
+    if settings is None or settings["stop_at_episodes"] >= wanted["stop_at_episodes"]:
+        return False
+    return {**settings, "stop_at_episodes": None} == {**wanted, "stop_at_episodes": None}
+
+
+def latest_experiment(storage: str | Path, env: str, wanted: dict[str, Any] | None = None,
+                      stopping_earlier: bool = False) -> Path | None:
     """The newest restorable ``compare_<env>_*`` experiment in ``storage`` (what ``--resume``
-    continues); with ``wanted``, the newest whose trials were started with those settings."""
+    continues); with ``wanted``, the newest whose trials were started with those settings, or with
+    ``stopping_earlier`` the newest with those settings but an earlier ``--stop-at``."""
     candidates = sorted(Path(storage).expanduser().resolve().glob(f"{EXPERIMENT_PREFIX}{folder_name(env)}_*"))
     candidates = [path for path in candidates if tune.Tuner.can_restore(str(path))]
     if wanted is not None:
-        candidates = [path for path in candidates if experiment_settings(path) == wanted]
+        matches = _stops_earlier if stopping_earlier else (lambda settings, wanted: settings == wanted)
+        candidates = [path for path in candidates if matches(experiment_settings(path), wanted)]
     return candidates[-1] if candidates else None
+
+
+def _finished_short_of(experiment: Path, stop_at: int) -> bool:
+    """Whether a trial of ``experiment`` reached the --stop-at it was started with but not ``stop_at``.
+
+    Tune resumes only unfinished trials unless told to resume finished ones too; those that are
+    already at ``stop_at`` then return at once (``comparison_trainable``).
+    """
+    trials = [path for path in experiment.iterdir() if TRIAL_FOLDER.match(path.name)]
+    started = [json.loads(Path(path, "params.json").read_text()) for path in trials
+               if Path(path, "params.json").is_file()]
+    if not started or any(get_algorithm(params["algo"]).kind == "omnisafe" for params in started):
+        return False  # OmniSafe trials are never continued past their stop (_continue_to_later_stop)
+    first_stop = started[0].get("stop_at_episodes", started[0]["episodes"])
+    return any(first_stop <= last_episodes_total(path) < stop_at for path in trials)
+
+
+def _continue_to_later_stop(experiment: Path, algos: Sequence[str], stop_at: int) -> None:
+    """Record that ``experiment`` now runs to ``stop_at``, or ValueError if it cannot."""
+    omnisafe = sorted(algo for algo in algos if get_algorithm(algo).kind == "omnisafe")
+    if omnisafe:
+        raise ValueError(f"--resume cannot take {experiment.name} past the --stop-at it was started with: OmniSafe "
+                         f"trials ({', '.join(omnisafe)}) keep no checkpoint to continue from; resume it with its "
+                         "own --stop-at")
+    Path(experiment, STOP_AT_FILE).write_text(json.dumps({"stop_at_episodes": stop_at}))
 
 
 def run_comparison(
@@ -368,6 +420,10 @@ def run_comparison(
               "time_limit": time_limit, "prefvec_training": dict(prefvec_training or {}),
               "prefvec_curriculum": dict(prefvec_curriculum or {}), "omnisafe_settings": dict(omnisafe_settings or {})}
     previous = latest_experiment(storage_path, env, wanted) if resume else None
+    if resume and previous is None:  # started with an earlier --stop-at: continue it to this one
+        previous = latest_experiment(storage_path, env, wanted, stopping_earlier=True)
+        if previous is not None:
+            _continue_to_later_stop(previous, algos, wanted["stop_at_episodes"])
     if resume and previous is None:
         newest = latest_experiment(storage_path, env)
         if newest is None:
@@ -380,14 +436,17 @@ def run_comparison(
     started_ray = init_ray(address)
     try:
         if previous is not None:
-            tuner = tune.Tuner.restore(str(previous), trainable=trainable(), resume_unfinished=True,
-                                       resume_errored=True)
+            resume, skip = tune.ResumeConfig.ResumeType.RESUME, tune.ResumeConfig.ResumeType.SKIP
+            finished = resume if _finished_short_of(previous, wanted["stop_at_episodes"]) else skip
+            tuner = tune.Tuner.restore(
+                str(previous), trainable=trainable(wanted["stop_at_episodes"]),
+                _resume_config=tune.ResumeConfig(finished=finished, unfinished=resume, errored=resume))
             experiment_path = previous
         else:
             name = f"{EXPERIMENT_PREFIX}{folder_name(env)}_{time.strftime('%Y%m%d-%H%M%S')}"
             experiment_path = storage_path / name
             tuner = tune.Tuner(
-                trainable(),
+                trainable(wanted["stop_at_episodes"]),
                 param_space={
                     "env": env,
                     "algo": tune.grid_search(list(algos)),
@@ -423,7 +482,7 @@ def run_comparison(
             )
         with sigterm_stops_like_ctrl_c():
             results = tuner.fit()
-        return outcome_of(results, str(experiment_path), episodes)
+        return outcome_of(results, str(experiment_path), episodes, wanted["stop_at_episodes"])
     finally:
         if started_ray:
             ray.shutdown()

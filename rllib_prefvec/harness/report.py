@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from rllib_prefvec.harness.results import episodes_to_threshold, evaluation_rounds, load_progress, mean_std
+from rllib_prefvec.harness.results import (episodes_to_threshold, evaluation_rounds, load_progress, mean_std,
+                                           recorded_stop_at)
 from rllib_prefvec.harness.registry import algorithm_label
 
 TABLE_COLUMNS = ("algorithm", "seeds", "final eval success", "final eval collisions", "best eval success",
@@ -52,8 +53,10 @@ def load_trials(experiment_dir: str | Path) -> list[Trial]:
         progress = load_progress(trial_dir)
         # A baseline run in the "paper" preset is its own row: "ppo (paper)" beside "ppo".
         algo = algorithm_label(params["algo"], params.get("baselines", "matched"))
+        settings = {key: params.get(key) for key in SAME_SETTINGS}
+        settings["stop_at_episodes"] = recorded_stop_at(experiment_dir) or settings["stop_at_episodes"]
         trials.append(Trial(params["env"], algo, int(params["seed"]), progress, evaluation_rounds(progress),
-                            {key: params.get(key) for key in SAME_SETTINGS}))
+                            settings))
     if not trials:
         raise ValueError(f"{experiment_dir} holds no comparison trials with results "
                          "(expected the folder `prefvec compare` printed)")

@@ -15,6 +15,24 @@ import pandas as pd
 
 SUCCESS_THRESHOLD = 0.9
 COLLISION_THRESHOLD = 0.02
+# Where `prefvec compare --resume --stop-at N` records that it continued an experiment past the
+# --stop-at its trials were started with (their params.json keep the first value).
+STOP_AT_FILE = "stop_at.json"
+
+
+def recorded_stop_at(experiment_dir: str | Path) -> int | None:
+    """The --stop-at an experiment was last continued to, or None if it never was."""
+    path = Path(experiment_dir) / STOP_AT_FILE
+    return int(json.loads(path.read_text())["stop_at_episodes"]) if path.is_file() else None
+
+
+def last_episodes_total(trial_dir: str | Path) -> int:
+    """The episodes a trial had reported when it last reported (0 before its first report)."""
+    result_file = Path(trial_dir) / "result.json"
+    if not result_file.is_file():
+        return 0
+    lines = [line for line in result_file.read_text().splitlines() if line.strip()]
+    return int(json.loads(lines[-1]).get("episodes_total", 0)) if lines else 0
 
 
 def load_progress(trial_dir: str | Path) -> pd.DataFrame:
