@@ -25,8 +25,10 @@ $(INSTALLED): $(BIN)/python pyproject.toml constraints.txt
 
 install: $(INSTALLED)
 
+# The integration tests run one after another on one pytest-xdist worker (tests/conftest.py), the
+# unit tests on the other beside them.
 test: install
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n 2 --dist loadgroup
 
 test-fast: install
 	$(BIN)/python -m pytest -m "not integration"

@@ -382,6 +382,7 @@ def test_resume_with_a_later_stop_at_continues_finished_trials_from_their_checkp
         assert new[0]["episodes_total"] > before[-1]["episodes_total"]  # from the checkpoint, not from 0
         assert new[0]["training_iteration"] == before[-1]["training_iteration"] + 1
         assert new[-1]["episodes_total"] >= 1200 and new[-1]["curriculum"]["task"] == 2
+        assert {row["stop_at_episodes"] for row in before} == {600} and {row["stop_at_episodes"] for row in new} == {1200}
         assert experiment_settings(experiment)["stop_at_episodes"] == 1200
         assert load_trials(experiment)[0].settings["stop_at_episodes"] == 1200
 

@@ -1,4 +1,4 @@
-"""`prefvec train` on the driving envs with the real highway-env and SUMO, on a 2-CPU local Ray."""
+"""`prefvec compare` on the driving envs with the real highway-env and SUMO, on a 2-CPU local Ray."""
 
 import json
 import os
@@ -6,7 +6,8 @@ import os
 import pytest
 
 from rllib_prefvec.harness.cli import EXIT_OK, main
-from tests.test_training_integration import only_trial_dir
+from rllib_prefvec.harness.registry import get_env
+from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
 
 pytestmark = pytest.mark.integration
 
@@ -27,24 +28,26 @@ def two_cpu_ray_with_sumo_cache(tmp_path_factory):
         os.environ["PREFVEC_SUMO_CACHE"] = previous
 
 
-# Two remote env runners on Merge, where each must hold its own libsumo (each runner costs a worker
-# start); the other cases sample in the trial's process.
-@pytest.mark.parametrize("env, algo, num_env_runners", [
-    ("intersection", "dqn", 0),
-    ("intersection", "prefvec_d", 0),
-    # The training env holds libsumo in the trial's process; evaluation runs in a process of its own.
-    ("merge", "dqn", 0),
-    ("merge", "prefvec_s", 2),  # and the paper's static Merge curriculum
-])
-def test_trains_on_the_driving_env(two_cpu_ray_with_sumo_cache, tmp_path, capsys, env, algo, num_env_runners):
+# Each env's two algorithms train side by side, one trial per CPU, as `prefvec compare` runs them.
+@pytest.mark.parametrize("env, algos", [
+    ("intersection", ("dqn", "prefvec_d")),
+    # The training env holds libsumo in the trial's process; evaluation runs in a process of its
+    # own, on a token CPU share, so that two Merge trials still fit two CPUs.
+    ("merge", ("dqn", "prefvec_s")),  # and the paper's static Merge curriculum
+], ids=["intersection", "merge"])
+def test_trains_on_the_driving_env(two_cpu_ray_with_sumo_cache, tmp_path, capsys, env, algos):
     episodes = 8
-    code = main(["train", "--env", env, "--algo", algo, "--episodes", str(episodes),
-                 "--num-env-runners", str(num_env_runners), "--storage", str(tmp_path),
-                 "--eval-interval", str(episodes), "--eval-episodes", "2"])
+    code = main(["compare", "--env", env, "--algos", ",".join(algos), "--seeds", "1", "--episodes", str(episodes),
+                 "--storage", str(tmp_path), "--eval-interval", str(episodes), "--eval-episodes", "2"])
     assert code == EXIT_OK, capsys.readouterr().err[-3000:]
-    trial = only_trial_dir(tmp_path)
-    results = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
-    last = results[-1]
+    (experiment,) = tmp_path.glob(f"compare_{env}_*")
+    for algo in algos:
+        trial = experiment / f"{algo}_seed0"
+        results = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
+        check_driving_trial(env, algo, trial, results[-1], episodes)
+
+
+def check_driving_trial(env: str, algo: str, trial, last: dict, episodes: int) -> None:
     assert last["episodes_total"] >= episodes and last["env_steps_total"] > 0
     assert last["eval"]["num_episodes"] == 2
     # The return under w_T is the collision term plus a bounded rest (speed and arrival per step on
@@ -54,11 +57,17 @@ def test_trains_on_the_driving_env(two_cpu_ray_with_sumo_cache, tmp_path, capsys
         rest = window["episode_return_mean"] - collision_weight * window["collision_rate"]
         assert -1e-6 <= rest <= rest_bound, (window["episode_return_mean"], window["collision_rate"])
         assert window["collision_rate"] + window["success_rate"] <= 1.0
-    assert last["config"]["num_env_runners"] == num_env_runners
-    assert last["config"]["num_envs_per_env_runner"] == 1  # libsumo must not be vectorised in one process
-    # Merge evaluates on an env runner process of its own, on libsumo (the env's default backend).
-    assert last["config"]["evaluation_num_env_runners"] == (1 if env == "merge" else 0)
-    assert "backend" not in last["config"]["evaluation_config"]["env_config"]
+    config = json.loads((trial / "params.json").read_text())
+    settings = TrialSettings(env=get_env(env), episodes=episodes, seed=0, eval_episodes=2)
+    algorithm_config = build_algorithm_config(algo, settings)
+    assert config["num_env_runners"] == 0
+    assert algorithm_config.num_envs_per_env_runner == 1  # libsumo must not be vectorised in one process
+    # Merge evaluates on an env runner process of its own, on libsumo (the env's default backend);
+    # the trial still asks for one CPU in all, so two trials share two CPUs.
+    assert algorithm_config.evaluation_num_env_runners == (1 if env == "merge" else 0)
+    assert "backend" not in algorithm_config.evaluation_config["env_config"]
+    bundles = algorithm_config.algo_class.default_resource_request(algorithm_config).bundles
+    assert sum(bundle.get("CPU", 0.0) for bundle in bundles) == pytest.approx(1.0)
     if algo.startswith("prefvec"):
         # 8 episodes over 6 tasks: a switch is due every 1.33 episodes, at most one per training step.
         assert 1 <= last["curriculum"]["task"] <= 5

@@ -206,7 +206,7 @@ def comparison_trainable(config: dict[str, Any], stop_at_episodes: int | None = 
                 return  # resumed with the finished trials (a continued comparison), but this one is done
         last_checkpoint = time.monotonic()
         while True:
-            metrics = trial_metrics(algorithm.train())
+            metrics = {**trial_metrics(algorithm.train()), "stop_at_episodes": stop_at}
             done = metrics["episodes_total"] >= stop_at
             if done or time.monotonic() - last_checkpoint >= CHECKPOINT_INTERVAL_S:
                 with tempfile.TemporaryDirectory() as directory:
@@ -293,7 +293,9 @@ def experiment_settings(experiment: Path) -> dict[str, Any] | None:
     trials = [params for params in trials if "algo" in params]
     if not trials:
         return None
-    first = {**trials[0], "stop_at_episodes": recorded_stop_at(experiment) or trials[0].get("stop_at_episodes")}
+    first = trials[0]
+    if recorded_stop_at(experiment) is not None:  # continued past the --stop-at it was started with
+        first = {**first, "stop_at_episodes": recorded_stop_at(experiment)}
     # Experiments from before a key existed ran its default.
     defaults = {"stop_at_episodes": first.get("episodes"), "baselines": "matched", "env_options": {},
                 "time_limit": "terminal", "prefvec_training": {}, "prefvec_curriculum": {},

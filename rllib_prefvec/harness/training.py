@@ -265,10 +265,13 @@ class ProgressPrinter(tune.Callback):
 
     def on_trial_result(self, iteration, trials, trial, result, **info):
         now = time.monotonic()
-        done = result.get("episodes_total", 0) >= self.budget_episodes
+        # A comparison's trials report where they stop: later than this printer's budget when a
+        # resume took them past the --stop-at they were started with (the restored printer keeps it).
+        budget = result.get("stop_at_episodes", self.budget_episodes)
+        done = result.get("episodes_total", 0) >= budget
         if done or now - self._last_print.get(trial.trial_id, float("-inf")) >= self.interval_s:
             self._last_print[trial.trial_id] = now
-            print(progress_line(str(trial), result, self.budget_episodes), flush=True)
+            print(progress_line(str(trial), result, budget), flush=True)
 
     def on_trial_error(self, iteration, trials, trial, **info):
         print(f"[{trial}] FAILED (details below; trial folder {trial.local_path})", flush=True)
