@@ -245,3 +245,24 @@ def test_fifty_seeded_episodes_are_bit_identical_on_stock_and_fast_highway_env()
     assert any(entry[3] for entry in stock_trace[1:] if isinstance(entry, tuple))  # some end on a crash or arrival
     for step, (expected, actual) in enumerate(zip(stock_trace, fast_trace, strict=True)):
         assert actual == expected, f"trace entry {step} differs"
+
+
+def test_a_pickled_network_rebuilds_its_lane_table_and_old_checkpoints_find_its_classes(scene):
+    import pickle
+
+    from rllib_prefvec.envs import highway_lanes, highway_speedups
+
+    network = scene.road.network
+    position = np.array([3.0, -20.0])
+    expected = RoadNetwork.get_closest_lane_index(network, position, 1.0)
+    assert network.get_closest_lane_index(position, 1.0) == expected and network._lane_table is not None
+    # Checkpoints pickle the env: the table is left out and rebuilt, so a table of another layout
+    # (an earlier version's) never comes back from one.
+    network._lane_table.length = None
+    clone = pickle.loads(pickle.dumps(network))
+    assert clone._lane_table is None and clone._collected is None
+    assert clone.get_closest_lane_index(position, 1.0) == expected
+    # Checkpoints written before the lane search had a module of its own name it under highway_speedups.
+    assert highway_speedups._LaneTable is highway_lanes._LaneTable
+    assert highway_speedups.FastRoadNetwork is highway_lanes.FastRoadNetwork
+    network._lane_table = None

@@ -115,6 +115,14 @@ class FastRoadNetwork(RoadNetwork):
         self._lane_table: _LaneTable | None = None
         self._collected: list[tuple[np.ndarray, float]] | None = None
 
+    # Checkpoints pickle the env: the lane table is rebuilt from the graph on first use, so a
+    # network pickled by an earlier version of this class (another table layout) still loads.
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "_lane_table": None, "_collected": None}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update({**state, "_lane_table": None, "_collected": None})
+
     def add_lane(self, _from: str, _to: str, lane: Any) -> None:
         super().add_lane(_from, _to, lane)
         self._lane_table = None

@@ -41,7 +41,8 @@ from highway_env.road.lane import CircularLane, StraightLane
 from highway_env.road.regulation import RegulatedRoad
 from highway_env.road.road import LaneIndex, Road
 
-from rllib_prefvec.envs.highway_lanes import TIE_TOLERANCE, FastRoadNetwork
+# _LaneTable: where checkpoints pickled before highway_lanes.py existed look it up.
+from rllib_prefvec.envs.highway_lanes import TIE_TOLERANCE, FastRoadNetwork, _LaneTable  # noqa: F401
 from rllib_prefvec.envs.highway_vehicles import FastIDMVehicle
 
 __all__ = ["FastIntersectionEnv", "FastKinematicObservation", "FastRegulatedRoad", "FastRoadNetwork"]
