@@ -76,7 +76,8 @@ def test_console_script_trains_dqn_and_writes_results_and_a_checkpoint(tmp_path)
     assert evaluated.returncode == EXIT_BAD_INPUT and "is a DQN checkpoint, not a PrefVeC one" in evaluated.stderr
 
 
-@pytest.mark.parametrize("num_env_runners", [0, 2])
+# In the trial's process and in a remote env runner (one is enough: each runner is its own process).
+@pytest.mark.parametrize("num_env_runners", [0, 1])
 def test_a_crashing_env_fails_the_trial_with_its_error(two_cpu_ray, tmp_path, capsys, monkeypatch, num_env_runners):
     monkeypatch.setitem(
         registry.ENVS, "broken", registry.EnvEntry("broken", f"tests.broken_env:{BROKEN_ID}", "raises on step 3")
