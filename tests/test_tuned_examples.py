@@ -117,3 +117,19 @@ def test_tuned_example_main_passes_its_defaults_and_flags_to_run_training(monkey
     monkeypatch.setattr("sys.argv", ["gridworld_ppo.py"])
     harness.tuned_example_main(env="gridworld", algo="ppo", default_episodes=20_000, description="x", baselines="paper")
     assert calls[3]["baselines"] == "paper"
+
+
+def test_the_sweep_example_passes_resume_on_to_tune_run(monkeypatch, capsys):
+    import importlib.util
+    from types import SimpleNamespace
+
+    spec = importlib.util.spec_from_file_location("rho_sweep", TUNED_EXAMPLES / "gridworld_prefvec_d_rho_sweep.py")
+    sweep = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(sweep)
+    calls = []
+    monkeypatch.setattr(sweep.tune, "run", lambda *args, **kwargs: (calls.append(kwargs), SimpleNamespace(trials=[]))[1])
+    for argv, expected in ((["--storage", "/tmp/sweeps"], None), (["--storage", "/tmp/sweeps", "--resume"], "AUTO")):
+        monkeypatch.setattr("sys.argv", ["gridworld_prefvec_d_rho_sweep.py", *argv])
+        sweep.main()
+        assert calls[-1]["resume"] == expected and calls[-1]["name"] == "gridworld_rho_sweep"
+        assert calls[-1]["storage_path"] == "/tmp/sweeps"

@@ -6,11 +6,15 @@ keys of docs/design.md, "Result keys" (through the same metrics callback `prefve
 
 How to run:
     .venv/bin/python tuned_examples/gridworld_prefvec_d_rho_sweep.py [--episodes 6000] \
-        [--rhos 0.05,0.1,0.3] [--seeds 3] [--storage prefvec_results]
+        [--rhos 0.05,0.1,0.3] [--seeds 3] [--storage prefvec_results] [--resume]
 
 The default budget, 6,000 episodes, is the smallest that trained PrefVeC_D in every seed tried:
 each of the 6 tasks gets 1,000 episodes, enough to fill its 1,280-transition warm-up (at 2,000
 episodes no task does, and every trial stays untrained).
+
+Ctrl+C (SIGINT) stops the sweep; the same command with ``--resume`` continues it in the same
+``<storage>/gridworld_rho_sweep`` (Tune's ``resume="AUTO"``): finished trials are kept, unfinished
+ones start again (the sweep keeps no checkpoints: a trial takes minutes).
 
 Results to expect: one trial per (ρ, seed) in <storage>/gridworld_rho_sweep; the table printed at
 the end has the last evaluation success/collision rate, the number of tasks the rule built and its
@@ -47,11 +51,11 @@ def sweep_config(episodes: int, rhos: list[float], seeds: list[int], eval_episod
 
 
 def run_sweep(episodes: int, rhos: list[float], seeds: list[int], storage: str,
-              stop: dict | None = None, eval_episodes: int = 100):
-    """Run the sweep; stops each trial at ``episodes`` (or at ``stop``)."""
+              stop: dict | None = None, eval_episodes: int = 100, resume: bool = False):
+    """Run the sweep; stops each trial at ``episodes`` (or at ``stop``); ``resume`` continues a stopped one."""
     return tune.run(PrefVeC, config=sweep_config(episodes, rhos, seeds, eval_episodes),
                     stop=stop or {"episodes_total": episodes}, name="gridworld_rho_sweep",
-                    storage_path=str(Path(storage).resolve()), verbose=1)
+                    storage_path=str(Path(storage).resolve()), verbose=1, resume="AUTO" if resume else None)
 
 
 def main() -> None:
@@ -61,10 +65,11 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--storage", default="prefvec_results")
     parser.add_argument("--iterations", type=int, default=None, help="stop after this many iterations instead")
+    parser.add_argument("--resume", action="store_true", help="continue the sweep stopped in --storage")
     args = parser.parse_args()
     stop = {"training_iteration": args.iterations} if args.iterations else None
     analysis = run_sweep(args.episodes, [float(r) for r in args.rhos.split(",")], list(range(args.seeds)),
-                         args.storage, stop=stop, eval_episodes=10 if args.iterations else 100)
+                         args.storage, stop=stop, eval_episodes=10 if args.iterations else 100, resume=args.resume)
     print("| rho | seed | eval success | eval collisions | tasks | last w |\n| --- | --- | --- | --- | --- | --- |")
     for trial in analysis.trials:
         result = trial.last_result
