@@ -119,7 +119,7 @@ def test_tuned_example_main_passes_its_defaults_and_flags_to_run_training(monkey
     assert calls[3]["baselines"] == "paper"
 
 
-def test_the_sweep_example_passes_resume_on_to_tune_run(monkeypatch, capsys):
+def test_the_sweep_example_passes_resume_on_to_tune_run_and_lists_unfinished_trials(monkeypatch, capsys):
     import importlib.util
     from types import SimpleNamespace
 
@@ -127,9 +127,16 @@ def test_the_sweep_example_passes_resume_on_to_tune_run(monkeypatch, capsys):
     sweep = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(sweep)
     calls = []
-    monkeypatch.setattr(sweep.tune, "run", lambda *args, **kwargs: (calls.append(kwargs), SimpleNamespace(trials=[]))[1])
+    # A sweep stopped by Ctrl+C: one trial done, one never started.
+    done = SimpleNamespace(status="TERMINATED", config={"rho": 0.1, "seed": 0}, last_result={
+        "eval": {"success_rate": 1.0, "collision_rate": 0.0}, "curriculum": {"task": 5, "w": {"collision": -1000.0}}})
+    pending = SimpleNamespace(status="PENDING", config={"rho": 0.3, "seed": 0}, last_result={})
+    monkeypatch.setattr(sweep.tune, "run",
+                        lambda *args, **kwargs: (calls.append(kwargs), SimpleNamespace(trials=[done, pending]))[1])
     for argv, expected in ((["--storage", "/tmp/sweeps"], None), (["--storage", "/tmp/sweeps", "--resume"], "AUTO")):
         monkeypatch.setattr("sys.argv", ["gridworld_prefvec_d_rho_sweep.py", *argv])
         sweep.main()
         assert calls[-1]["resume"] == expected and calls[-1]["name"] == "gridworld_rho_sweep"
         assert calls[-1]["storage_path"] == "/tmp/sweeps"
+        table = capsys.readouterr().out
+        assert "| 0.1 | 0 | 1.00 | 0.00 | 6 |" in table and "| 0.3 | 0 | unfinished (PENDING)" in table

@@ -73,6 +73,10 @@ def main() -> None:
     print("| rho | seed | eval success | eval collisions | tasks | last w |\n| --- | --- | --- | --- | --- | --- |")
     for trial in analysis.trials:
         result = trial.last_result
+        if trial.status != "TERMINATED" or "eval" not in result:  # stopped (Ctrl+C) before its budget
+            print(f"| {trial.config['rho']} | {trial.config['seed']} | unfinished ({trial.status}): "
+                  "continue with --resume | | | |")
+            continue
         print(f"| {trial.config['rho']} | {trial.config['seed']} | {result['eval']['success_rate']:.2f} | "
               f"{result['eval']['collision_rate']:.2f} | {result['curriculum']['task'] + 1} | "
               f"{result['curriculum']['w']} |")
