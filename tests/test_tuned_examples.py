@@ -137,6 +137,9 @@ def test_the_sweep_example_passes_resume_on_to_tune_run_and_lists_unfinished_tri
         monkeypatch.setattr("sys.argv", ["gridworld_prefvec_d_rho_sweep.py", *argv])
         sweep.main()
         assert calls[-1]["resume"] == expected and calls[-1]["name"] == "gridworld_rho_sweep"
+        restart = sweep.tune.ResumeConfig.ResumeType.RESTART
+        assert (calls[-1]["resume_config"] is None if expected is None else
+                (calls[-1]["resume_config"].unfinished, calls[-1]["resume_config"].errored) == (restart, restart))
         assert calls[-1]["storage_path"] == "/tmp/sweeps"
         table = capsys.readouterr().out
         assert "| 0.1 | 0 | 1.00 | 0.00 | 6 |" in table and "| 0.3 | 0 | unfinished (PENDING)" in table

@@ -14,7 +14,7 @@ episodes no task does, and every trial stays untrained).
 
 Ctrl+C (SIGINT) stops the sweep; the same command with ``--resume`` continues it in the same
 ``<storage>/gridworld_rho_sweep`` (Tune's ``resume="AUTO"``): finished trials are kept, unfinished
-ones start again (the sweep keeps no checkpoints: a trial takes minutes).
+ones start again in new trial folders (the sweep keeps no checkpoints: a trial takes minutes).
 
 Results to expect: one trial per (ρ, seed) in <storage>/gridworld_rho_sweep; the table printed at
 the end has the last evaluation success/collision rate, the number of tasks the rule built and its
@@ -30,9 +30,13 @@ import functools
 from pathlib import Path
 
 from ray import tune
+from ray.tune import ResumeConfig
 
 from rllib_prefvec import PrefVeC, PrefVeCConfig
 from rllib_prefvec.harness.metrics_callback import EVALUATE_ON_DEMAND, EpisodeOutcomeMetrics
+
+
+RESTART = ResumeConfig.ResumeType.RESTART
 
 
 def sweep_config(episodes: int, rhos: list[float], seeds: list[int], eval_episodes: int = 100) -> dict:
@@ -55,7 +59,9 @@ def run_sweep(episodes: int, rhos: list[float], seeds: list[int], storage: str,
     """Run the sweep; stops each trial at ``episodes`` (or at ``stop``); ``resume`` continues a stopped one."""
     return tune.run(PrefVeC, config=sweep_config(episodes, rhos, seeds, eval_episodes),
                     stop=stop or {"episodes_total": episodes}, name="gridworld_rho_sweep",
-                    storage_path=str(Path(storage).resolve()), verbose=1, resume="AUTO" if resume else None)
+                    storage_path=str(Path(storage).resolve()), verbose=1, resume="AUTO" if resume else None,
+                    # No checkpoints to continue from: an unfinished trial starts again, in a new folder.
+                    resume_config=tune.ResumeConfig(unfinished=RESTART, errored=RESTART) if resume else None)
 
 
 def main() -> None:
