@@ -119,7 +119,7 @@ def test_tuned_example_main_passes_its_defaults_and_flags_to_run_training(monkey
     assert calls[3]["baselines"] == "paper"
 
 
-def test_the_sweep_example_passes_resume_on_to_tune_run_and_lists_unfinished_trials(monkeypatch, capsys):
+def test_the_sweep_example_sweeps_the_seeds_asked_for_and_lists_unfinished_trials(monkeypatch, capsys):
     import importlib.util
     from types import SimpleNamespace
 
@@ -128,18 +128,16 @@ def test_the_sweep_example_passes_resume_on_to_tune_run_and_lists_unfinished_tri
     spec.loader.exec_module(sweep)
     calls = []
     # A sweep stopped by Ctrl+C: one trial done, one never started.
-    done = SimpleNamespace(status="TERMINATED", config={"rho": 0.1, "seed": 0}, last_result={
+    done = SimpleNamespace(status="TERMINATED", config={"rho": 0.1, "seed": 1}, last_result={
         "eval": {"success_rate": 1.0, "collision_rate": 0.0}, "curriculum": {"task": 5, "w": {"collision": -1000.0}}})
-    pending = SimpleNamespace(status="PENDING", config={"rho": 0.3, "seed": 0}, last_result={})
+    pending = SimpleNamespace(status="PENDING", config={"rho": 0.3, "seed": 2}, last_result={})
     monkeypatch.setattr(sweep.tune, "run",
                         lambda *args, **kwargs: (calls.append(kwargs), SimpleNamespace(trials=[done, pending]))[1])
-    for argv, expected in ((["--storage", "/tmp/sweeps"], None), (["--storage", "/tmp/sweeps", "--resume"], "AUTO")):
-        monkeypatch.setattr("sys.argv", ["gridworld_prefvec_d_rho_sweep.py", *argv])
-        sweep.main()
-        assert calls[-1]["resume"] == expected and calls[-1]["name"] == "gridworld_rho_sweep"
-        restart = sweep.tune.ResumeConfig.ResumeType.RESTART
-        assert (calls[-1]["resume_config"] is None if expected is None else
-                (calls[-1]["resume_config"].unfinished, calls[-1]["resume_config"].errored) == (restart, restart))
-        assert calls[-1]["storage_path"] == "/tmp/sweeps"
-        table = capsys.readouterr().out
-        assert "| 0.1 | 0 | 1.00 | 0.00 | 6 |" in table and "| 0.3 | 0 | unfinished (PENDING)" in table
+    monkeypatch.setattr("sys.argv", ["gridworld_prefvec_d_rho_sweep.py", "--seeds", "2", "--first-seed", "1",
+                                     "--rhos", "0.1,0.3", "--storage", "/tmp/sweeps"])
+    sweep.main()
+    (call,) = calls
+    assert call["config"]["seed"] == {"grid_search": [1, 2]} and call["config"]["rho"] == {"grid_search": [0.1, 0.3]}
+    assert call["storage_path"] == "/tmp/sweeps" and call["name"] == "gridworld_rho_sweep"
+    table = capsys.readouterr().out
+    assert "| 0.1 | 1 | 1.00 | 0.00 | 6 |" in table and "| 0.3 | 2 | unfinished (PENDING)" in table

@@ -6,15 +6,16 @@ keys of docs/design.md, "Result keys" (through the same metrics callback `prefve
 
 How to run:
     .venv/bin/python tuned_examples/gridworld_prefvec_d_rho_sweep.py [--episodes 6000] \
-        [--rhos 0.05,0.1,0.3] [--seeds 3] [--storage prefvec_results] [--resume]
+        [--rhos 0.05,0.1,0.3] [--seeds 3] [--first-seed 0] [--storage prefvec_results]
 
 The default budget, 6,000 episodes, is the smallest that trained PrefVeC_D in every seed tried:
 each of the 6 tasks gets 1,000 episodes, enough to fill its 1,280-transition warm-up (at 2,000
 episodes no task does, and every trial stays untrained).
 
-Ctrl+C (SIGINT) stops the sweep; the same command with ``--resume`` continues it in the same
-``<storage>/gridworld_rho_sweep`` (Tune's ``resume="AUTO"``): finished trials are kept, unfinished
-ones start again in new trial folders (the sweep keeps no checkpoints: a trial takes minutes).
+A sweep stopped by Ctrl+C lists its unfinished trials. It cannot be resumed: Ray 2.61's
+``tune.run(resume="AUTO")`` fails on this config, whose RLlib class objects (the env runner class,
+the callbacks) Tune stores as placeholders that a restored trial no longer holds. Run the missing
+seeds again with ``--first-seed`` into another ``--storage``.
 
 Results to expect: one trial per (ρ, seed) in <storage>/gridworld_rho_sweep; the table printed at
 the end has the last evaluation success/collision rate, the number of tasks the rule built and its
@@ -30,13 +31,9 @@ import functools
 from pathlib import Path
 
 from ray import tune
-from ray.tune import ResumeConfig
 
 from rllib_prefvec import PrefVeC, PrefVeCConfig
 from rllib_prefvec.harness.metrics_callback import EVALUATE_ON_DEMAND, EpisodeOutcomeMetrics
-
-
-RESTART = ResumeConfig.ResumeType.RESTART
 
 
 def sweep_config(episodes: int, rhos: list[float], seeds: list[int], eval_episodes: int = 100) -> dict:
@@ -55,13 +52,11 @@ def sweep_config(episodes: int, rhos: list[float], seeds: list[int], eval_episod
 
 
 def run_sweep(episodes: int, rhos: list[float], seeds: list[int], storage: str,
-              stop: dict | None = None, eval_episodes: int = 100, resume: bool = False):
-    """Run the sweep; stops each trial at ``episodes`` (or at ``stop``); ``resume`` continues a stopped one."""
+              stop: dict | None = None, eval_episodes: int = 100):
+    """Run the sweep; stops each trial at ``episodes`` (or at ``stop``)."""
     return tune.run(PrefVeC, config=sweep_config(episodes, rhos, seeds, eval_episodes),
                     stop=stop or {"episodes_total": episodes}, name="gridworld_rho_sweep",
-                    storage_path=str(Path(storage).resolve()), verbose=1, resume="AUTO" if resume else None,
-                    # No checkpoints to continue from: an unfinished trial starts again, in a new folder.
-                    resume_config=tune.ResumeConfig(unfinished=RESTART, errored=RESTART) if resume else None)
+                    storage_path=str(Path(storage).resolve()), verbose=1)
 
 
 def main() -> None:
@@ -71,17 +66,17 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--storage", default="prefvec_results")
     parser.add_argument("--iterations", type=int, default=None, help="stop after this many iterations instead")
-    parser.add_argument("--resume", action="store_true", help="continue the sweep stopped in --storage")
+    parser.add_argument("--first-seed", type=int, default=0, help="seeds --first-seed onwards (default 0)")
     args = parser.parse_args()
     stop = {"training_iteration": args.iterations} if args.iterations else None
-    analysis = run_sweep(args.episodes, [float(r) for r in args.rhos.split(",")], list(range(args.seeds)),
-                         args.storage, stop=stop, eval_episodes=10 if args.iterations else 100, resume=args.resume)
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    analysis = run_sweep(args.episodes, [float(r) for r in args.rhos.split(",")], seeds,
+                         args.storage, stop=stop, eval_episodes=10 if args.iterations else 100)
     print("| rho | seed | eval success | eval collisions | tasks | last w |\n| --- | --- | --- | --- | --- | --- |")
     for trial in analysis.trials:
         result = trial.last_result
         if trial.status != "TERMINATED" or "eval" not in result:  # stopped (Ctrl+C) before its budget
-            print(f"| {trial.config['rho']} | {trial.config['seed']} | unfinished ({trial.status}): "
-                  "continue with --resume | | | |")
+            print(f"| {trial.config['rho']} | {trial.config['seed']} | unfinished ({trial.status}) | | | |")
             continue
         print(f"| {trial.config['rho']} | {trial.config['seed']} | {result['eval']['success_rate']:.2f} | "
               f"{result['eval']['collision_rate']:.2f} | {result['curriculum']['task'] + 1} | "
