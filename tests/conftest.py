@@ -11,3 +11,25 @@ def pytest_collection_modifyitems(items):
     for item in items:
         if item.get_closest_marker("integration") is not None:
             item.add_marker(pytest.mark.xdist_group("integration"))
+
+
+@pytest.fixture(scope="session")
+def two_cpu_ray(tmp_path_factory):
+    """One 2-CPU local Ray for every integration test that trains in this process.
+
+    Started once: a Ray start and stop cost seconds each. Its workers (and this process) build the
+    SUMO network into a temporary cache, never into the user's home folder.
+    """
+    import os
+
+    import ray
+
+    previous = os.environ.get("PREFVEC_SUMO_CACHE")
+    os.environ["PREFVEC_SUMO_CACHE"] = str(tmp_path_factory.mktemp("sumo_cache"))  # Ray's workers inherit it
+    ray.init(num_cpus=2, include_dashboard=False)
+    yield
+    ray.shutdown()
+    if previous is None:
+        os.environ.pop("PREFVEC_SUMO_CACHE")
+    else:
+        os.environ["PREFVEC_SUMO_CACHE"] = previous

@@ -178,9 +178,8 @@ def test_a_comparison_stopped_by_sigterm_resumes_without_redoing_finished_trials
 
 
 @pytest.mark.integration
-def test_a_resumed_prefvec_trial_continues_its_task_epsilon_buffer_and_evaluation_schedule(tmp_path):
+def test_a_resumed_prefvec_trial_continues_its_task_epsilon_buffer_and_evaluation_schedule(two_cpu_ray, tmp_path):
     import numpy as np
-    import ray
     from ray.rllib.core import DEFAULT_MODULE_ID
 
     from rllib_prefvec.harness.compare import restore_trial, save_trial
@@ -204,25 +203,21 @@ def test_a_resumed_prefvec_trial_continues_its_task_epsilon_buffer_and_evaluatio
             "metrics": metrics.get_state(),
         }
 
-    ray.init(num_cpus=1, include_dashboard=False)
+    algo = build()
     try:
-        algo = build()
-        try:
-            while algo.curriculum_state()["task"] == 0:  # into task 1, past an evaluation round
-                algo.train()
+        while algo.curriculum_state()["task"] == 0:  # into task 1, past an evaluation round
             algo.train()
-            saved = snapshot(algo)
-            save_trial(algo, str(tmp_path / "checkpoint"))
-        finally:
-            algo.stop()
-        resumed = build()
-        try:
-            restore_trial(resumed, str(tmp_path / "checkpoint"))
-            restored = snapshot(resumed)
-        finally:
-            resumed.stop()
+        algo.train()
+        saved = snapshot(algo)
+        save_trial(algo, str(tmp_path / "checkpoint"))
     finally:
-        ray.shutdown()
+        algo.stop()
+    resumed = build()
+    try:
+        restore_trial(resumed, str(tmp_path / "checkpoint"))
+        restored = snapshot(resumed)
+    finally:
+        resumed.stop()
 
     assert saved["curriculum"]["task"] >= 1 and saved["stored"] > 0
     assert saved["metrics"]["next_eval_at"] > 40 and saved["metrics"]["latest_eval"]["num_episodes"] == 5
@@ -231,8 +226,7 @@ def test_a_resumed_prefvec_trial_continues_its_task_epsilon_buffer_and_evaluatio
 
 
 @pytest.mark.integration
-def test_a_checkpoint_cut_off_mid_write_resumes_from_the_one_kept_before_it(tmp_path):
-    import ray
+def test_a_checkpoint_cut_off_mid_write_resumes_from_the_one_kept_before_it(two_cpu_ray, tmp_path):
     import torch
     from ray.rllib.core import DEFAULT_MODULE_ID
 
@@ -250,61 +244,57 @@ def test_a_checkpoint_cut_off_mid_write_resumes_from_the_one_kept_before_it(tmp_
         return [p.detach().clone() for p in module.parameters()]
 
     trial = tmp_path / "trial"
-    ray.init(num_cpus=1, include_dashboard=False)
+    algo = build_algorithm_config("prefvec_d", settings).training(num_steps_sampled_before_learning_starts=64)
+    algo = algo.build_algo()
     try:
-        algo = build_algorithm_config("prefvec_d", settings).training(num_steps_sampled_before_learning_starts=64)
-        algo = algo.build_algo()
-        try:
-            saved = []
-            for index in range(2):  # two checkpoints, as Tune keeps them, with training between
-                for _ in range(3):
-                    algo.train()
-                save_trial(algo, str(trial / f"checkpoint_00000{index}"))
-                saved.append((weights(algo), algo.curriculum_state()))
-        finally:
-            algo.stop()
-        assert not all(torch.equal(a, b) for a, b in zip(saved[0][0], saved[1][0]))
-        newest = trial / "checkpoint_000001"
-        assert checkpoint_is_complete(newest)
-        # What a kill during the copy leaves: the biggest file cut short.
-        biggest = max((path for path in newest.rglob("*") if path.is_file()), key=lambda p: p.stat().st_size)
-        biggest.write_bytes(biggest.read_bytes()[: biggest.stat().st_size // 2])
-        assert not checkpoint_is_complete(newest)
-
-        resumed = build_algorithm_config("prefvec_d", settings).build_algo()
-        try:
-            with pytest.warns(UserWarning, match="checkpoint_000001 is incomplete .* resuming from .*checkpoint_000000"):
-                assert restore_newest_complete(resumed, newest) == trial / "checkpoint_000000"
-            assert all(torch.equal(a, b) for a, b in zip(weights(resumed), saved[0][0]))
-            assert resumed.curriculum_state() == saved[0][1]
-            (trial / "checkpoint_000000" / "checkpoint_manifest.json").unlink()
-            with pytest.raises(RuntimeError, match="no complete checkpoint"):
-                restore_newest_complete(resumed, newest)
-            # A trial whose checkpoints all predate manifests is restored from Tune's latest, unchecked.
-            intact = trial / "checkpoint_000002"
-            save_trial(resumed, str(intact))
-            for folder in trial.iterdir():
-                (folder / "checkpoint_manifest.json").unlink(missing_ok=True)
-            assert restore_newest_complete(resumed, intact) == intact
-        finally:
-            resumed.stop()
-        # The DQN baseline's checkpoints hold its replay buffer too (RLlib's new stack drops it).
-        dqn = build_algorithm_config("dqn", settings).build_algo()
-        try:
-            for _ in range(2):
-                dqn.train()
-            stored = dqn.local_replay_buffer.get_num_timesteps()
-            save_trial(dqn, str(tmp_path / "dqn"))
-        finally:
-            dqn.stop()
-        dqn = build_algorithm_config("dqn", settings).build_algo()
-        try:
-            restore_trial(dqn, str(tmp_path / "dqn"))
-            assert stored > 0 and dqn.local_replay_buffer.get_num_timesteps() == stored
-        finally:
-            dqn.stop()
+        saved = []
+        for index in range(2):  # two checkpoints, as Tune keeps them, with training between
+            for _ in range(3):
+                algo.train()
+            save_trial(algo, str(trial / f"checkpoint_00000{index}"))
+            saved.append((weights(algo), algo.curriculum_state()))
     finally:
-        ray.shutdown()
+        algo.stop()
+    assert not all(torch.equal(a, b) for a, b in zip(saved[0][0], saved[1][0]))
+    newest = trial / "checkpoint_000001"
+    assert checkpoint_is_complete(newest)
+    # What a kill during the copy leaves: the biggest file cut short.
+    biggest = max((path for path in newest.rglob("*") if path.is_file()), key=lambda p: p.stat().st_size)
+    biggest.write_bytes(biggest.read_bytes()[: biggest.stat().st_size // 2])
+    assert not checkpoint_is_complete(newest)
+
+    resumed = build_algorithm_config("prefvec_d", settings).build_algo()
+    try:
+        with pytest.warns(UserWarning, match="checkpoint_000001 is incomplete .* resuming from .*checkpoint_000000"):
+            assert restore_newest_complete(resumed, newest) == trial / "checkpoint_000000"
+        assert all(torch.equal(a, b) for a, b in zip(weights(resumed), saved[0][0]))
+        assert resumed.curriculum_state() == saved[0][1]
+        (trial / "checkpoint_000000" / "checkpoint_manifest.json").unlink()
+        with pytest.raises(RuntimeError, match="no complete checkpoint"):
+            restore_newest_complete(resumed, newest)
+        # A trial whose checkpoints all predate manifests is restored from Tune's latest, unchecked.
+        intact = trial / "checkpoint_000002"
+        save_trial(resumed, str(intact))
+        for folder in trial.iterdir():
+            (folder / "checkpoint_manifest.json").unlink(missing_ok=True)
+        assert restore_newest_complete(resumed, intact) == intact
+    finally:
+        resumed.stop()
+    # The DQN baseline's checkpoints hold its replay buffer too (RLlib's new stack drops it).
+    dqn = build_algorithm_config("dqn", settings).build_algo()
+    try:
+        for _ in range(2):
+            dqn.train()
+        stored = dqn.local_replay_buffer.get_num_timesteps()
+        save_trial(dqn, str(tmp_path / "dqn"))
+    finally:
+        dqn.stop()
+    dqn = build_algorithm_config("dqn", settings).build_algo()
+    try:
+        restore_trial(dqn, str(tmp_path / "dqn"))
+        assert stored > 0 and dqn.local_replay_buffer.get_num_timesteps() == stored
+    finally:
+        dqn.stop()
 
 
 def test_an_experiment_stopped_before_some_trials_started_still_has_all_its_algorithms_and_seeds(tmp_path):
@@ -350,8 +340,7 @@ def result_rows(trial_dir: Path) -> list[dict]:
 
 
 @pytest.mark.integration
-def test_resume_with_a_later_stop_at_continues_finished_trials_from_their_checkpoints(tmp_path):
-    import ray
+def test_resume_with_a_later_stop_at_continues_finished_trials_from_their_checkpoints(two_cpu_ray, tmp_path):
 
     from rllib_prefvec.harness.compare import EPISODES_FILE, experiment_settings, run_comparison
     from rllib_prefvec.harness.report import load_trials
@@ -363,35 +352,31 @@ def test_resume_with_a_later_stop_at_continues_finished_trials_from_their_checkp
                               eval_episodes=2, resume=stop_at != 600, stop_at_episodes=stop_at,
                               prefvec_training={"num_steps_sampled_before_learning_starts": 10**9})
 
-    ray.init(num_cpus=1, include_dashboard=False)
-    try:
-        first = compare(600)
-        (experiment,) = tmp_path.glob("compare_gridworld_*")
-        trial = experiment / "prefvec_d_seed0"
-        before = result_rows(trial)
-        assert first.unfinished == [] and 600 <= before[-1]["episodes_total"] < 1200
-        assert before[-1]["curriculum"]["task"] == 1
-        (checkpoint,) = [path for path in trial.glob("checkpoint_*") if (path / EPISODES_FILE).exists()][-1:]
+    first = compare(600)
+    (experiment,) = tmp_path.glob("compare_gridworld_*")
+    trial = experiment / "prefvec_d_seed0"
+    before = result_rows(trial)
+    assert first.unfinished == [] and 600 <= before[-1]["episodes_total"] < 1200
+    assert before[-1]["curriculum"]["task"] == 1
+    (checkpoint,) = [path for path in trial.glob("checkpoint_*") if (path / EPISODES_FILE).exists()][-1:]
 
-        continued = compare(1200)
-        rows = result_rows(trial)
-        assert continued.unfinished == [] and continued.experiment_path == str(experiment)
-        assert list(tmp_path.glob("compare_gridworld_*")) == [experiment]
-        assert rows[: len(before)] == before  # the first run's rows stay, the new ones follow them
-        new = rows[len(before):]
-        assert new[0]["episodes_total"] > before[-1]["episodes_total"]  # from the checkpoint, not from 0
-        assert new[0]["training_iteration"] == before[-1]["training_iteration"] + 1
-        assert new[-1]["episodes_total"] >= 1200 and new[-1]["curriculum"]["task"] == 2
-        assert {row["stop_at_episodes"] for row in before} == {600} and {row["stop_at_episodes"] for row in new} == {1200}
-        assert experiment_settings(experiment)["stop_at_episodes"] == 1200
-        assert load_trials(experiment)[0].settings["stop_at_episodes"] == 1200
+    continued = compare(1200)
+    rows = result_rows(trial)
+    assert continued.unfinished == [] and continued.experiment_path == str(experiment)
+    assert list(tmp_path.glob("compare_gridworld_*")) == [experiment]
+    assert rows[: len(before)] == before  # the first run's rows stay, the new ones follow them
+    new = rows[len(before):]
+    assert new[0]["episodes_total"] > before[-1]["episodes_total"]  # from the checkpoint, not from 0
+    assert new[0]["training_iteration"] == before[-1]["training_iteration"] + 1
+    assert new[-1]["episodes_total"] >= 1200 and new[-1]["curriculum"]["task"] == 2
+    assert {row["stop_at_episodes"] for row in before} == {600} and {row["stop_at_episodes"] for row in new} == {1200}
+    assert experiment_settings(experiment)["stop_at_episodes"] == 1200
+    assert load_trials(experiment)[0].settings["stop_at_episodes"] == 1200
 
-        again = compare(1200)  # nothing left to do: the trial is not resumed again
-        assert again.unfinished == [] and result_rows(trial) == rows
-        with pytest.raises(ValueError, match="no comparison of 'gridworld' .* was started with these settings"):
-            compare(900)  # an earlier stop than the experiment ran to is not a continuation
-    finally:
-        ray.shutdown()
+    again = compare(1200)  # nothing left to do: the trial is not resumed again
+    assert again.unfinished == [] and result_rows(trial) == rows
+    with pytest.raises(ValueError, match="no comparison of 'gridworld' .* was started with these settings"):
+        compare(900)  # an earlier stop than the experiment ran to is not a continuation
 
 
 def test_a_comparison_with_omnisafe_trials_is_not_continued_past_its_stop(tmp_path):

@@ -1,7 +1,7 @@
-"""`prefvec compare` on the driving envs with the real highway-env and SUMO, on a 2-CPU local Ray."""
+"""`prefvec compare` on the driving envs with the real highway-env and SUMO, on a 2-CPU local Ray
+(whose workers build the SUMO network into a temporary cache: tests/conftest.py)."""
 
 import json
-import os
 
 import pytest
 
@@ -12,22 +12,6 @@ from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
 pytestmark = pytest.mark.integration
 
 
-@pytest.fixture(scope="module")
-def two_cpu_ray_with_sumo_cache(tmp_path_factory):
-    """A 2-CPU local Ray whose workers build the SUMO network into a temporary cache."""
-    import ray
-
-    previous = os.environ.get("PREFVEC_SUMO_CACHE")
-    os.environ["PREFVEC_SUMO_CACHE"] = str(tmp_path_factory.mktemp("sumo_cache"))  # workers inherit it
-    ray.init(num_cpus=2, include_dashboard=False)
-    yield
-    ray.shutdown()
-    if previous is None:
-        os.environ.pop("PREFVEC_SUMO_CACHE")
-    else:
-        os.environ["PREFVEC_SUMO_CACHE"] = previous
-
-
 # Each env's two algorithms train side by side, one trial per CPU, as `prefvec compare` runs them.
 @pytest.mark.parametrize("env, algos", [
     ("intersection", ("dqn", "prefvec_d")),
@@ -35,7 +19,7 @@ def two_cpu_ray_with_sumo_cache(tmp_path_factory):
     # own, on a token CPU share, so that two Merge trials still fit two CPUs.
     ("merge", ("dqn", "prefvec_s")),  # and the paper's static Merge curriculum
 ], ids=["intersection", "merge"])
-def test_trains_on_the_driving_env(two_cpu_ray_with_sumo_cache, tmp_path, capsys, env, algos):
+def test_trains_on_the_driving_env(two_cpu_ray, tmp_path, capsys, env, algos):
     episodes = 8
     code = main(["compare", "--env", env, "--algos", ",".join(algos), "--seeds", "1", "--episodes", str(episodes),
                  "--storage", str(tmp_path), "--eval-interval", str(episodes), "--eval-episodes", "2"])

@@ -81,7 +81,7 @@ def logit(p: float) -> float:
 
 
 @pytest.fixture(scope="module")
-def hand_set_library(tmp_path_factory):
+def hand_set_library(two_cpu_ray, tmp_path_factory):
     """A PrefVeC checkpoint whose two heads have state-independent, hand-set ψ.
 
     Head 0 (w = [0, 1]) values "up" with ψ = [0.99, 0.99] and everything else at [0.01, 0.01]: under
@@ -89,13 +89,11 @@ def hand_set_library(tmp_path_factory):
     else at [0.5, 0.01]: under w_T GPI picks head 1's "stay" (−9.5 beats −9.99 and −989), so it never
     collides and never arrives.
     """
-    import ray
     import torch
 
     from rllib_prefvec import PrefVeCConfig
     from rllib_prefvec.envs.gridworld import STAY, UP
 
-    ray.init(num_cpus=2, include_dashboard=False)
     config = (PrefVeCConfig().environment("prefvec/GridWorld-v0")
               .curriculum(mode="static", preferences=[[0.0, 1.0], [-1000.0, 1.0]], budget_episodes=100)
               .debugging(seed=4))
@@ -114,7 +112,6 @@ def hand_set_library(tmp_path_factory):
         algo.save_to_path(str(path))
     finally:
         algo.stop()
-        ray.shutdown()
     return path
 
 

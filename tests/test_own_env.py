@@ -112,15 +112,6 @@ def test_the_contract_check_returns_the_env_reset_when_it_holds():
         env.close()
 
 
-@pytest.fixture(scope="module")
-def two_cpu_ray():
-    import ray
-
-    ray.init(num_cpus=2, include_dashboard=False)
-    yield
-    ray.shutdown()
-
-
 # Learning starts after 256 stored transitions instead of the paper's 1,280, for both algorithms,
 # so that each of PrefVeC_D's six tasks trains within its 133 episodes.
 WARM_UP = {"num_steps_sampled_before_learning_starts": 256}

@@ -20,15 +20,6 @@ from tests.chain_env import CHAIN_ID, LEFT, ONE_STEP_ID, RIGHT, TRADE_OFF_ID, ch
 pytestmark = pytest.mark.integration
 
 
-@pytest.fixture(scope="module")
-def two_cpu_ray():
-    import ray
-
-    ray.init(num_cpus=2, include_dashboard=False)
-    yield
-    ray.shutdown()
-
-
 def learner_module(algo):
     return algo.learner_group._learner.module[DEFAULT_MODULE_ID].unwrapped()
 

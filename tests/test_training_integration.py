@@ -19,16 +19,6 @@ COMMON_KEYS = ["episodes_total", "env_steps_total", "collision_rate", "success_r
                "eval/collision_rate", "eval/success_rate", "eval/num_episodes", "eval/at_episodes"]
 
 
-@pytest.fixture(scope="module")
-def two_cpu_ray():
-    """A local Ray with exactly 2 CPUs, as on the project's reference machine, whatever this host has."""
-    import ray
-
-    ray.init(num_cpus=2, include_dashboard=False)
-    yield
-    ray.shutdown()
-
-
 def only_trial_dir(storage: Path) -> Path:
     (experiment,) = [p for p in storage.iterdir() if p.is_dir()]
     (trial,) = [p for p in experiment.iterdir() if p.is_dir() and (p / "progress.csv").exists()]
