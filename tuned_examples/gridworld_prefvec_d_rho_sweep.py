@@ -19,9 +19,9 @@ seeds again with ``--first-seed`` into another ``--storage``.
 
 Results to expect: one trial per (ρ, seed) in <storage>/gridworld_rho_sweep; the table printed at
 the end has the last evaluation success/collision rate, the number of tasks the rule built and its
-last preference per trial. At ρ = 0.1 and 6,000 episodes PrefVeC_D solved GridWorld in 3 of 3
-seeds, first at 3,013–3,527 episodes (docs/results-gridworld.md, "Smaller budgets"); the other ρ
-values have not been run at this budget yet.
+last preference per trial. With ρ ∈ {0.02, 0.05, 0.1, 0.3, 0.5} and seeds 0–2 at 6,000 episodes,
+every trial solved GridWorld and ended at 1.00 / 0.00, the mean episodes to solve per ρ within
+3,180–3,362 (docs/results-gridworld.md, "ρ, the dynamic rule's fraction").
 """
 
 from __future__ import annotations
