@@ -335,19 +335,18 @@ def _finished_short_of(experiment: Path, stop_at: int) -> bool:
     started = [json.loads(Path(path, "params.json").read_text()) for path in trials
                if Path(path, "params.json").is_file()]
     if not started or any(get_algorithm(params["algo"]).kind == "omnisafe" for params in started):
-        return False  # OmniSafe trials are never continued past their stop (_continue_to_later_stop)
+        return False  # OmniSafe trials are never continued past their stop (_check_continuable)
     first_stop = started[0].get("stop_at_episodes", started[0]["episodes"])
     return any(first_stop <= last_episodes_total(path) < stop_at for path in trials)
 
 
-def _continue_to_later_stop(experiment: Path, algos: Sequence[str], stop_at: int) -> None:
-    """Record that ``experiment`` now runs to ``stop_at``, or ValueError if it cannot."""
+def _check_continuable(experiment: Path, algos: Sequence[str]) -> None:
+    """ValueError if ``experiment`` cannot be taken past the --stop-at it was started with."""
     omnisafe = sorted(algo for algo in algos if get_algorithm(algo).kind == "omnisafe")
     if omnisafe:
         raise ValueError(f"--resume cannot take {experiment.name} past the --stop-at it was started with: OmniSafe "
                          f"trials ({', '.join(omnisafe)}) keep no checkpoint to continue from; resume it with its "
                          "own --stop-at")
-    Path(experiment, STOP_AT_FILE).write_text(json.dumps({"stop_at_episodes": stop_at}))
 
 
 def run_comparison(
@@ -422,10 +421,12 @@ def run_comparison(
               "time_limit": time_limit, "prefvec_training": dict(prefvec_training or {}),
               "prefvec_curriculum": dict(prefvec_curriculum or {}), "omnisafe_settings": dict(omnisafe_settings or {})}
     previous = latest_experiment(storage_path, env, wanted) if resume else None
+    continuing = False
     if resume and previous is None:  # started with an earlier --stop-at: continue it to this one
         previous = latest_experiment(storage_path, env, wanted, stopping_earlier=True)
         if previous is not None:
-            _continue_to_later_stop(previous, algos, wanted["stop_at_episodes"])
+            _check_continuable(previous, algos)
+            continuing = True
     if resume and previous is None:
         newest = latest_experiment(storage_path, env)
         if newest is None:
@@ -434,15 +435,17 @@ def run_comparison(
                          f"newest, {newest.name}, was started with {experiment_settings(newest)}: repeat its command")
     if address is not None:
         check_cluster_address(address)
+    if continuing:  # every check passed: the experiment now runs to the new --stop-at
+        Path(previous, STOP_AT_FILE).write_text(json.dumps({"stop_at_episodes": wanted["stop_at_episodes"]}))
 
     started_ray = init_ray(address)
     try:
         if previous is not None:
-            resume, skip = tune.ResumeConfig.ResumeType.RESUME, tune.ResumeConfig.ResumeType.SKIP
-            finished = resume if _finished_short_of(previous, wanted["stop_at_episodes"]) else skip
+            again, skip = tune.ResumeConfig.ResumeType.RESUME, tune.ResumeConfig.ResumeType.SKIP
+            finished = again if _finished_short_of(previous, wanted["stop_at_episodes"]) else skip
             tuner = tune.Tuner.restore(
                 str(previous), trainable=trainable(wanted["stop_at_episodes"]),
-                _resume_config=tune.ResumeConfig(finished=finished, unfinished=resume, errored=resume))
+                _resume_config=tune.ResumeConfig(finished=finished, unfinished=again, errored=again))
             experiment_path = previous
         else:
             name = f"{EXPERIMENT_PREFIX}{folder_name(env)}_{time.strftime('%Y%m%d-%H%M%S')}"
