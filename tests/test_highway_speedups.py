@@ -266,3 +266,43 @@ def test_a_pickled_network_rebuilds_its_lane_table_and_old_checkpoints_find_its_
     assert highway_speedups._LaneTable is highway_lanes._LaneTable
     assert highway_speedups.FastRoadNetwork is highway_lanes.FastRoadNetwork
     network._lane_table = None
+
+
+def test_lanes_remember_local_coordinates_by_the_positions_values():
+    import pickle
+
+    from rllib_prefvec.envs.highway_lanes import RememberingCircularLane, RememberingStraightLane
+
+    stock_straight = StraightLane([0.0, 0.0], [30.0, 10.0], width=4.0)
+    stock_circular = CircularLane([5.0, -5.0], 20.0, 0.1, 1.4, clockwise=False)
+    for stock in (stock_straight, stock_circular):
+        remembering = {StraightLane: RememberingStraightLane, CircularLane: RememberingCircularLane}[type(stock)]
+        lane = remembering.__new__(remembering)
+        lane.__dict__.update(stock.__dict__)
+        position = np.array([7.0, 2.0])
+        assert lane.local_coordinates(position) == stock.local_coordinates(position)
+        # highway-env moves vehicles in place: the same array with new values is a new question.
+        position += np.array([0.3, -0.1])
+        assert lane.local_coordinates(position) == stock.local_coordinates(position)
+        assert lane.local_coordinates(position.copy()) == stock.local_coordinates(position)  # a remembered answer
+        # Other position types are highway-env's own computation (a float32 array rounds otherwise).
+        single = position.astype(np.float32)
+        assert lane.local_coordinates(single) == stock.local_coordinates(single)
+        assert lane.local_coordinates([7.0, 2.0]) == stock.local_coordinates(np.array([7.0, 2.0]))
+        for k in range(200):  # past the memo's size: it starts again and stays right
+            moving = np.array([0.1 * k, 1.0 - 0.05 * k])
+            assert lane.local_coordinates(moving) == stock.local_coordinates(moving)
+        # Checkpoints pickle the env's lanes; what a lane remembers is not part of it.
+        clone = pickle.loads(pickle.dumps(lane))
+        assert type(clone) is remembering and "_memo" not in clone.__dict__
+        assert clone.local_coordinates(position) == stock.local_coordinates(position)
+
+
+def test_the_fast_env_remembers_on_its_straight_and_circular_lanes_only():
+    from rllib_prefvec.envs.highway_lanes import CIRCULAR, STRAIGHT
+
+    env = IntersectionEnv()
+    env.reset(seed=0)
+    lanes = [lane for to_dict in env.highway_env.road.network.graph.values() for road in to_dict.values() for lane in road]
+    assert lanes and {type(lane) for lane in lanes} == {STRAIGHT[1], CIRCULAR[1]}
+    env.close()

@@ -19,6 +19,65 @@ from highway_env.road.road import LaneIndex, RoadNetwork
 
 # Far above the ~1e-12 by which vectorised and scalar rounding can differ, far below any real gap.
 TIE_TOLERANCE = 1e-6
+_FLOAT64 = np.dtype(np.float64)
+# Positions remembered per lane; a sub-step asks about at most a few dozen.
+_MEMO_SIZE = 64
+
+
+class _RemembersLocalCoordinates:
+    """A lane that remembers ``local_coordinates`` of the positions it was last asked about.
+
+    Within an Intersection sub-step highway-env asks the same lane about the same vehicle position
+    several times (the neighbour search, ``after_end``, the steering controller, lane distances):
+    about three in four StraightLane calls repeat one. The answer is a pure function of the lane and
+    the position's float64 values, which are the key, so a remembered answer is the one highway-env
+    would compute; any other position type goes to highway-env's method.
+    """
+
+    _memo: dict[bytes, tuple[float, float]] | None = None
+
+    def local_coordinates(self, position: np.ndarray) -> tuple[float, float]:
+        if type(position) is not np.ndarray or position.dtype is not _FLOAT64 or position.shape != (2,):
+            return super().local_coordinates(position)
+        key = position.tobytes()
+        memo = self._memo
+        if memo is None:
+            memo = self._memo = {}
+        coordinates = memo.get(key)
+        if coordinates is None:
+            if len(memo) >= _MEMO_SIZE:
+                memo.clear()
+            coordinates = memo[key] = super().local_coordinates(position)
+        return coordinates
+
+    # Checkpoints pickle the env; the memo is not part of the lane.
+    def __getstate__(self) -> dict[str, Any]:
+        return {key: value for key, value in self.__dict__.items() if key != "_memo"}
+
+
+class RememberingStraightLane(_RemembersLocalCoordinates, StraightLane):
+    """highway-env's ``StraightLane``, remembering its last ``local_coordinates`` answers."""
+
+
+class RememberingCircularLane(_RemembersLocalCoordinates, CircularLane):
+    """highway-env's ``CircularLane``, remembering its last ``local_coordinates`` answers."""
+
+
+_REMEMBERING = {StraightLane: RememberingStraightLane, CircularLane: RememberingCircularLane}
+STRAIGHT = (StraightLane, RememberingStraightLane)
+CIRCULAR = (CircularLane, RememberingCircularLane)
+
+
+def remember_local_coordinates(graph: dict) -> None:
+    """Turn every plain StraightLane and CircularLane of a road graph into its remembering subclass, in place."""
+    for to_dict in graph.values():
+        for road_lanes in to_dict.values():
+            for position, lane in enumerate(road_lanes):
+                remembering = _REMEMBERING.get(type(lane))
+                if remembering is not None:
+                    copy = remembering.__new__(remembering)
+                    copy.__dict__.update(lane.__dict__)
+                    road_lanes[position] = copy
 
 
 def _wrap_to_pi(x: np.ndarray) -> np.ndarray:
@@ -36,13 +95,13 @@ class _LaneTable:
                 for _id, lane in enumerate(road_lanes):
                     self.indexes.append((_from, _to, _id))
                     lanes.append(lane)
-        # Exact classes only: a subclass (SineLane is a StraightLane) has its own geometry.
-        straight = [lane for lane in lanes if type(lane) is StraightLane]
-        circular = [lane for lane in lanes if type(lane) is CircularLane]
-        self.other = [lane for lane in lanes if type(lane) not in (StraightLane, CircularLane)]
+        # Exact classes only: another subclass (SineLane is a StraightLane) has its own geometry.
+        straight = [lane for lane in lanes if type(lane) in STRAIGHT]
+        circular = [lane for lane in lanes if type(lane) in CIRCULAR]
+        self.other = [lane for lane in lanes if type(lane) not in STRAIGHT + CIRCULAR]
         # Lane order of the distance vector: straight lanes, then circular ones, then the others.
         self.order = np.argsort(
-            [0 if type(lane) is StraightLane else 1 if type(lane) is CircularLane else 2 for lane in lanes],
+            [0 if type(lane) in STRAIGHT else 1 if type(lane) in CIRCULAR else 2 for lane in lanes],
             kind="stable",
         )
         self.num_straight, self.num_circular = len(straight), len(circular)

@@ -10,7 +10,9 @@ one bit of what highway-env computes:
 
 - ``FastRoadNetwork`` (``rllib_prefvec.envs.highway_lanes``) computes every lane's distance, for
   all the vehicles of a sub-step at once, in a few numpy operations; near a tie or a circular
-  lane's cut the stock method decides.
+  lane's cut the stock method decides. Its straight and circular lanes remember the
+  ``local_coordinates`` of the last positions asked about (a pure function of the position's
+  values, which are the key): most calls within a sub-step repeat one.
 - ``FastRegulatedRoad`` predicts each vehicle's trajectory once per ``enforce_road_rules`` (the
   prediction depends only on the vehicle's state, which enforcing the rules does not change) and
   screens all time steps of a pair at once before running highway-env's own exact checks. Its
@@ -37,12 +39,12 @@ import numpy as np
 from highway_env import utils
 from highway_env.envs.common.observation import KinematicObservation
 from highway_env.envs.intersection_env import IntersectionEnv as HighwayIntersectionEnv
-from highway_env.road.lane import CircularLane, StraightLane
 from highway_env.road.regulation import RegulatedRoad
 from highway_env.road.road import LaneIndex, Road
 
 # _LaneTable: where checkpoints pickled before highway_lanes.py existed look it up.
-from rllib_prefvec.envs.highway_lanes import TIE_TOLERANCE, FastRoadNetwork, _LaneTable  # noqa: F401
+from rllib_prefvec.envs.highway_lanes import (  # noqa: F401
+    CIRCULAR, STRAIGHT, TIE_TOLERANCE, FastRoadNetwork, _LaneTable, remember_local_coordinates)
 from rllib_prefvec.envs.highway_vehicles import FastIDMVehicle
 
 __all__ = ["FastIntersectionEnv", "FastKinematicObservation", "FastRegulatedRoad", "FastRoadNetwork"]
@@ -100,7 +102,7 @@ class _LaneScreen:
 
     def __init__(self, lane: Any, margin: float) -> None:
         self.lane = lane  # held, so the id it is cached under stays this lane's
-        self.straight = type(lane) is StraightLane
+        self.straight = type(lane) in STRAIGHT
         along, across = lane.length / 2 + lane.VEHICLE_LENGTH, lane.width / 2 + margin
         self.across = _with_margin(across)
         if self.straight:
@@ -148,7 +150,7 @@ class _PreScreenedNeighboursRoad(Road):
         if not lane_index or self.neighbour_vehicles_connected_lanes or not others:
             return super().neighbour_vehicles(vehicle, lane_index)
         lane = self.network.get_lane(lane_index)
-        if type(lane) not in (StraightLane, CircularLane) or lane.length < 0:
+        if type(lane) not in STRAIGHT + CIRCULAR or lane.length < 0:
             return super().neighbour_vehicles(vehicle, lane_index)
         if self._screens is None:
             self._screens = {}
@@ -274,6 +276,7 @@ class FastIntersectionEnv(HighwayIntersectionEnv):
         stock = self.road
         network = FastRoadNetwork()
         network.graph = stock.network.graph
+        remember_local_coordinates(network.graph)
         self.road = FastRegulatedRoad(
             network=network,
             vehicles=stock.vehicles,
