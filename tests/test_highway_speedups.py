@@ -128,13 +128,16 @@ def test_a_pairs_conflict_matches_stock_with_trajectories_predicted_once(scene):
         vehicle.predict_trajectory_constant_speed = lambda times, original=original: (
             predictions.append(1), original(times))[1]
     try:
-        road._trajectories = {}
+        road._trajectories, road._may_meet = {}, {}  # as in enforce_road_rules
         fast = [road.is_conflict_possible(a, b) for i, a in enumerate(vehicles) for b in vehicles[i + 1:]]
+        rows, may_meet = road._may_meet[(3, 0.25)]
+        screened_out = [not may_meet[rows[id(a)]][rows[id(b)]] for i, a in enumerate(vehicles) for b in vehicles[i + 1:]]
+        assert any(screened_out) and not all(screened_out)  # both paths ran
         assert len(predictions) == len(vehicles)
         # Another horizon is another prediction, not the cached one.
         longer = [road.is_conflict_possible(a, b, horizon=6) for i, a in enumerate(vehicles) for b in vehicles[i + 1:]]
         assert len(predictions) == 2 * len(vehicles)
-        road._trajectories = None
+        road._trajectories, road._may_meet = None, None
         assert longer == [bool(RegulatedRoad.is_conflict_possible(a, b, horizon=6))
                           for i, a in enumerate(vehicles) for b in vehicles[i + 1:]]
         # highway-env returns None for "no conflict"; enforce_road_rules only tests the truth value.

@@ -119,6 +119,8 @@ class _LaneTable:
         self.c_direction = np.array([lane.direction for lane in circular], dtype=np.float64)
         self.c_length = np.array([lane.length for lane in circular], dtype=np.float64)
         self.c_heading_offset = self.c_start_phase + np.pi / 2 * self.c_direction
+        self.c_direction_radius = self.c_direction * self.c_radius
+        self.c_heading_slope = self.c_direction / self.c_radius
         self.length = np.concatenate([self.s_length, self.c_length])
 
     def distances(self, positions: np.ndarray, headings: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
@@ -135,24 +137,25 @@ class _LaneTable:
             The distances, shape (V, lanes), and per position whether it lies next to a circular
             lane's cut, where that lane's longitudinal coordinate jumps by a full turn (V,).
         """
-        s = self.num_straight
+        s, count = self.num_straight, len(positions)
+        # Straight lanes first, circular ones after: each quantity is one (V, lanes) array.
+        longitudinal, lateral = np.empty((count, len(self.length))), np.empty((count, len(self.length)))
         coordinates = positions @ self.s_axes - self.s_offsets
-        longitudinal_s, lateral_s = coordinates[:, :s], coordinates[:, s:]
+        longitudinal[:, :s], lateral[:, :s] = coordinates[:, :s], coordinates[:, s:]
 
-        delta = positions[:, None, :] - self.c_center
+        dx, dy = positions[:, :1] - self.c_center[:, 0], positions[:, 1:] - self.c_center[:, 1]
         # arctan2 - start_phase, shifted into [0, 2*pi) as CircularLane's wrap_to_pi does (+ pi).
-        shifted = (np.arctan2(delta[..., 1], delta[..., 0]) - self.c_start_phase + np.pi) % (2 * np.pi)
+        shifted = (np.arctan2(dy, dx) - self.c_start_phase + np.pi) % (2 * np.pi)
         near_cut = (np.abs(shifted - np.pi) > np.pi - TIE_TOLERANCE).any(axis=1)
-        longitudinal_c = self.c_direction * (shifted - np.pi) * self.c_radius
-        lateral_c = self.c_direction * (self.c_radius - np.hypot(delta[..., 0], delta[..., 1]))
+        longitudinal[:, s:] = (shifted - np.pi) * self.c_direction_radius
+        lateral[:, s:] = self.c_direction * (self.c_radius - np.hypot(dx, dy))
 
-        longitudinal = np.concatenate([longitudinal_s, longitudinal_c], axis=1)
-        distance = np.abs(np.concatenate([lateral_s, lateral_c], axis=1))
+        distance = np.abs(lateral)
         distance += np.maximum(longitudinal - self.length, 0) + np.maximum(-longitudinal, 0)
         if headings is not None:
-            lane_heading = np.concatenate(
-                [np.broadcast_to(self.s_heading, (len(positions), s)),
-                 self.c_direction * longitudinal_c / self.c_radius + self.c_heading_offset], axis=1)
+            lane_heading = np.empty_like(longitudinal)
+            lane_heading[:, :s] = self.s_heading
+            lane_heading[:, s:] = longitudinal[:, s:] * self.c_heading_slope + self.c_heading_offset
             distance += np.abs(_wrap_to_pi(headings[:, None] - lane_heading))
         if self.other:
             others = [[lane.distance_with_heading(positions[row], None if headings is None else headings[row])
@@ -208,10 +211,10 @@ class FastRoadNetwork(RoadNetwork):
         distances, near_cut = table.distances(np.array(positions, dtype=np.float64).reshape(-1, 2),
                                               None if headings is None else np.array(headings, dtype=np.float64))
         closest = distances.argmin(axis=1)
-        best = distances[np.arange(len(distances)), closest]
         decided = ~near_cut & np.isfinite(distances).all(axis=1)
         if distances.shape[1] >= 2:
-            second = np.partition(distances, 1, axis=1)[:, 1]
+            two_smallest = np.partition(distances, 1, axis=1)
+            best, second = two_smallest[:, 0], two_smallest[:, 1]
             decided &= second - best > TIE_TOLERANCE * np.maximum(1.0, np.abs(best))
         else:
             decided[:] = False

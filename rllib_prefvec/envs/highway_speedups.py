@@ -14,8 +14,9 @@ one bit of what highway-env computes:
   ``local_coordinates`` of the last positions asked about (a pure function of the position's
   values, which are the key): most calls within a sub-step repeat one.
 - ``FastRegulatedRoad`` predicts each vehicle's trajectory once per ``enforce_road_rules`` (the
-  prediction depends only on the vehicle's state, which enforcing the rules does not change) and
-  screens all time steps of a pair at once before running highway-env's own exact checks. Its
+  prediction depends only on the vehicle's state, which enforcing the rules does not change),
+  screens all pairs and time steps in one array operation, and runs highway-env's own exact
+  checks only on the pairs the screen cannot rule out. Its
   ``Road.step`` skips, with a margin, only the vehicle pairs highway-env's own pre-check skips.
 - ``FastKinematicObservation`` builds the same float64 table with numpy instead of pandas, applies
   highway-env's own ``lmap`` and clip to the same columns, and shuffles with the same generator.
@@ -175,13 +176,14 @@ class FastRegulatedRoad(RegulatedRoad, _PreScreenedCollisionsRoad, _PreScreenedN
     """
 
     _trajectories: dict[tuple[int, int, float], tuple[np.ndarray, tuple[Any, ...], tuple[Any, ...]]] | None = None
+    _may_meet: dict[tuple[int, float], tuple[dict[int, int], list[list[bool]]]] | None = None
 
     def enforce_road_rules(self) -> None:
-        self._trajectories = {}
+        self._trajectories, self._may_meet = {}, {}
         try:
             super().enforce_road_rules()
         finally:
-            self._trajectories = None
+            self._trajectories, self._may_meet = None, None
 
     def _trajectory(self, vehicle: Any, horizon: int, step: float) -> tuple[np.ndarray, tuple[Any, ...], tuple[Any, ...]]:
         key = (id(vehicle), horizon, step)
@@ -190,9 +192,30 @@ class FastRegulatedRoad(RegulatedRoad, _PreScreenedCollisionsRoad, _PreScreenedN
             self._trajectories[key] = (np.array(positions, dtype=np.float64).reshape(-1, 2), positions, headings)
         return self._trajectories[key]
 
+    def _pairs_that_may_meet(self, horizon: int, step: float) -> tuple[dict[int, int], list[list[bool]]]:
+        """Per pair of this road's vehicles, whether any predicted time step brings them within
+        ``v1.LENGTH`` (with a margin): every pair of one ``enforce_road_rules`` in one array operation.
+        enforce_road_rules checks every pair, so every vehicle's trajectory is predicted anyway."""
+        key = (horizon, step)
+        if key not in self._may_meet:
+            trajectories = [self._trajectory(vehicle, horizon, step)[0] for vehicle in self.vehicles]
+            rows = {id(vehicle): row for row, vehicle in enumerate(self.vehicles)}
+            if len({len(trajectory) for trajectory in trajectories}) != 1:  # unequal lengths: pair by pair
+                self._may_meet[key] = ({}, [])
+            else:
+                stacked = np.stack(trajectories)  # (vehicles, times, 2)
+                gaps = np.sqrt(np.sum((stacked[None, :] - stacked[:, None]) ** 2, axis=-1))
+                reach = np.array([vehicle.LENGTH for vehicle in self.vehicles], dtype=np.float64) + TIE_TOLERANCE
+                # a NaN gap may meet too
+                self._may_meet[key] = (rows, (~(gaps > reach[:, None, None])).any(axis=-1).tolist())
+        return self._may_meet[key]
+
     def is_conflict_possible(self, v1: Any, v2: Any, horizon: int = 3, step: float = 0.25) -> bool:
         if self._trajectories is None:  # called from outside enforce_road_rules: nothing cached
             return RegulatedRoad.is_conflict_possible(v1, v2, horizon, step)
+        rows, may_meet = self._pairs_that_may_meet(horizon, step)
+        if id(v1) in rows and id(v2) in rows and not may_meet[rows[id(v1)]][rows[id(v2)]]:
+            return False
         stacked_1, positions_1, headings_1 = self._trajectory(v1, horizon, step)
         stacked_2, positions_2, headings_2 = self._trajectory(v2, horizon, step)
         steps = min(len(positions_1), len(positions_2))
