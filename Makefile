@@ -26,9 +26,9 @@ $(INSTALLED): $(BIN)/python pyproject.toml constraints.txt
 install: $(INSTALLED)
 
 # The integration tests run one after another on one pytest-xdist worker (tests/conftest.py), the
-# unit tests on the other beside them.
+# unit tests on the other beside them. The slowest tests are listed at the end.
 test: install
-	$(BIN)/python -m pytest -n 2 --dist loadgroup
+	$(BIN)/python -m pytest -n 2 --dist loadgroup --durations=15
 
 test-fast: install
 	$(BIN)/python -m pytest -m "not integration"

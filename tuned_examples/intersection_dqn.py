@@ -9,10 +9,12 @@ prioritized replay of 500,000 (baselines/rllib_baselines.py: dqn_config).
 How to run (the paper's budget is 90,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/intersection_dqn.py [--episodes 90000] [--seed 0] [--num-env-runners 2]
 
-Results to expect (docs/results-intersection.md): with the ego-attention network, the pilot there
-(seed 0, in progress). With the earlier MLP 64-32 (3 seeds, 2,000 episodes, 2026-12-16) it learns to
-wait, as in the paper: from ~750 episodes on 0.00 success in nearly every evaluation round, final
-0.007 ± 0.009 success and 0.067 ± 0.009 collisions. The paper's 90,000 episodes would take about
+Results to expect (docs/results-intersection.md): it learns to wait, as in the paper. With the
+ego-attention network (seed 0, 2026-12-18) the evaluation success stayed at 0.00-0.20 from 4,500 to
+10,505 episodes (0.20 / 0.13 at the last round). With the earlier MLP 64-32 (3 seeds, 2,000
+episodes, 2026-12-16): 0.00 success in nearly every round from ~750 episodes on, final 0.007 ± 0.009
+success and 0.067 ± 0.009 collisions.
+The paper's 90,000 episodes would take about
 3.2-4.0 h of sampling with 2 env runners plus more learning than PrefVeC's ~0.8 h on this 2-core
 machine (docs/cluster.md).
 """

@@ -17,13 +17,16 @@ The config this runs (rllib_prefvec/algorithm/variants.py), with the paper's def
 How to run (the paper's budget is 90,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/intersection_prefvec_d.py [--episodes 90000] [--seed 0] [--num-env-runners 2]
 
-Results to expect (docs/results-intersection.md): the runs with the ego-attention network are the
-pilot there (seed 0, in progress). The earlier runs used an MLP 64-32 (3 seeds, 2,000 episodes,
-2026-12-16): not yet the paper's. At 2,000 episodes (2.2 % of the paper's budget, ~333 per task) the evaluation under w_T
-ends at 0.127 ± 0.025 success and 0.347 ± 0.062 collisions; the left turn is not learnt. Its
-dynamic curricula step to w_collision between -54 and -217 before w_T. With unweighted PER
-(`prefvec_d_per`) the replayed collision share falls task by task to 0.014, with wPER it stays at
-0.050-0.068. The paper's 90,000 episodes would take about 3.2-4.0 h of sampling with 2 env runners
+Results to expect (docs/results-intersection.md): not the paper's at the budgets run here. With the
+ego-attention network (seed 0, 2026-12-18) the evaluation under w_T reached 0.33-0.57 success with
+0.01-0.06 collisions through the first task (w_collision 0, 5,500 to 15,000 episodes of the 90,000
+budget), above DQN's 0.00-0.20, and fell to 0.01 at 17,510, early in the second task: GPI then
+follows the new, more careful task's successor features, which favour waiting. A 30,000-episode
+curriculum (5,000 per task) showed the same in its second and third tasks (w_collision -42.24 and
+-278.82). The earlier MLP 64-32 runs (3 seeds, 2,000 episodes, 2026-12-16) ended at 0.127 ± 0.025
+success and 0.347 ± 0.062 collisions. With unweighted PER (`prefvec_d_per`, MLP) the replayed
+collision share falls task by task to 0.014, with wPER it stays at 0.050-0.068.
+The paper's 90,000 episodes would take about 3.2-4.0 h of sampling with 2 env runners
 plus ~0.8 h of PrefVeC learning on this 2-core machine (docs/cluster.md).
 """
 

@@ -18,11 +18,13 @@ The config this runs (rllib_prefvec/algorithm/variants.py), with the paper's def
 How to run (the paper's budget is 90,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/intersection_prefvec_s.py [--episodes 90000] [--seed 0] [--num-env-runners 2]
 
-Results to expect (docs/results-intersection.md): the runs with the ego-attention network are the
-pilot there (seed 0, in progress). The earlier runs used an MLP 64-32 (3 seeds, 2,000 episodes,
-2026-12-16): not yet the paper's. At 2,000 episodes (2.2 % of the paper's budget, ~333 per task of the static list) the
-evaluation under w_T ends at 0.040 ± 0.043 success and 0.160 ± 0.043 collisions; the left turn is
-not learnt. The paper's 90,000 episodes would take about 3.2-4.0 h of sampling with 2 env runners
+Results to expect (docs/results-intersection.md): not the paper's at the budgets run here. With the
+ego-attention network and a 30,000-episode curriculum (5,000 per task, seed 0, 2026-12-20) the
+evaluation under w_T fell from 0.18-0.35 success at the end of the first task to 0.04 / 0.00 at
+8,020 episodes, in the second (w_collision -2): GPI follows the new task's successor features,
+which favour waiting. The earlier MLP 64-32 runs (3 seeds, 2,000 episodes, 2026-12-16) ended at
+0.040 ± 0.043 success and 0.160 ± 0.043 collisions.
+The paper's 90,000 episodes would take about 3.2-4.0 h of sampling with 2 env runners
 plus ~0.8 h of PrefVeC learning on this 2-core machine (docs/cluster.md).
 """
 
