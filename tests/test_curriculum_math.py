@@ -15,6 +15,7 @@ from rllib_prefvec.curriculum import (
     min_switch_deltas,
     next_preference,
     next_preference_published,
+    published_gap_weights,
     published_step,
 )
 
@@ -175,13 +176,15 @@ def test_min_switch_deltas_rejects_bad_direction():
     assert math.isinf(float(min_switch_deltas(np.zeros((1, 1, 2)), [0, 1], [1, 0])[0]))  # one action: never
 
 
-def published_reference(psi, w0, w_target0, rho):
-    """A literal transcription of the authors' code for d = 2, w = [w0, 1] (independent of ours).
+def published_reference(psi, w, w_target0, rho):
+    """A literal transcription of the authors' code, w = [w0, 1, ...] (independent of ours).
 
     model_prefvec/model.py FastRLWrapper.calculate_min_changes and select_min_value_from_list,
     then model_prefvec/preferences.py CLPreferenceSelector.set_new_value; None means "repeat".
+    The greedy action is taken under the whole w, the change from features 0 and 1 alone.
     """
-    q = psi @ np.array([w0, 1.0])
+    w0 = w[0]
+    q = psi @ np.asarray(w)
     x_idx = q.argmax(-1)
     rows = np.arange(len(psi))
     sf_11, sf_12 = psi[rows, x_idx, 0], psi[rows, x_idx, 1]
@@ -201,22 +204,61 @@ def published_reference(psi, w0, w_target0, rho):
     return max(w0 + change, w_target0) if change < 0 else None
 
 
-@pytest.mark.parametrize("seed", range(20))
-def test_published_rule_equals_a_transcription_of_the_authors_code(seed):
-    rng = np.random.default_rng(seed)
+def random_successor_features(rng, features):
     n, actions = int(rng.integers(3, 60)), 5
     # sigmoid-like values; some collision features saturated at exactly 1 (kl = 0 between actions),
     # as in a trained sigmoid head
-    psi = rng.random((n, actions, 2))
+    psi = rng.random((n, actions, features))
     psi[rng.random((n, actions)) < 0.3, 0] = 1.0
-    w0 = float(-rng.choice([0.0, 3.0, 150.0]))
-    rho = float(rng.choice([0.1, 0.3, 1.0]))
-    expected = published_reference(psi, w0, -1000.0, rho)
+    return psi, float(-rng.choice([0.0, 3.0, 150.0])), float(rng.choice([0.1, 0.3, 1.0]))
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_published_rule_equals_a_transcription_of_the_authors_code(seed):
+    psi, w0, rho = random_successor_features(np.random.default_rng(seed), 2)
+    expected = published_reference(psi, [w0, 1.0], -1000.0, rho)
     ours = next_preference_published(psi, [w0, 1.0], [-1000.0, 1.0], rho)
     if expected is None:
         np.testing.assert_array_equal(ours, [w0, 1.0])
     else:
         np.testing.assert_allclose(ours, [expected, 1.0])
+    # With two features and w_1 = 1 the authors' two-feature gap is w itself: the same bits.
+    np.testing.assert_array_equal(next_preference_published(psi, [w0, 1.0], [-1000.0, 1.0], rho, "first_two_features"),
+                                  ours)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_the_first_two_features_gap_equals_the_authors_code_with_three_features(seed):
+    # Intersection: w = [w_collision, 1, 1]; the authors' code leaves the third feature out of the gap.
+    psi, w0, rho = random_successor_features(np.random.default_rng(100 + seed), 3)
+    psi[..., 2] *= 3.0  # an arrival-like feature that matters to the greedy action
+    w, target = [w0, 1.0, 1.0], [-1000.0, 1.0, 1.0]
+    expected = published_reference(psi, w, -1000.0, rho)
+    ours = next_preference_published(psi, w, target, rho, "first_two_features")
+    if expected is None:
+        np.testing.assert_array_equal(ours, w)
+    else:
+        np.testing.assert_allclose(ours, [expected, 1.0, 1.0])
+
+
+def test_the_two_gaps_differ_when_a_third_feature_matters():
+    rng = np.random.default_rng(7)
+    differ = 0
+    for _ in range(20):
+        psi, w0, rho = random_successor_features(rng, 3)
+        psi[..., 2] *= 3.0
+        w, target = [w0, 1.0, 1.0], [-1000.0, 1.0, 1.0]
+        all_features = next_preference_published(psi, w, target, rho)
+        differ += not np.array_equal(all_features, next_preference_published(psi, w, target, rho, "first_two_features"))
+    assert differ >= 10
+
+
+def test_published_gap_weights_name_what_the_gap_reads():
+    assert published_gap_weights([-3.0, 1.0]) is None and published_gap_weights([-3.0, 1.0], "first_two_features") is None
+    np.testing.assert_array_equal(published_gap_weights([-3.0, 1.0, 1.0], "first_two_features"), [-3.0, 1.0, 0.0])
+    np.testing.assert_array_equal(published_gap_weights([-3.0, 0.5], "first_two_features"), [-3.0, 1.0])
+    with pytest.raises(ValueError, match="gap must be one of"):
+        published_gap_weights([0.0, 1.0], "second")
 
 
 def test_published_step_keeps_the_largest_step_per_state_and_the_rho_index_from_the_top():

@@ -64,6 +64,23 @@ def test_the_published_rule_drives_the_schedule_and_a_non_positive_step_repeats_
     np.testing.assert_array_equal(s.next_preference(already_safe), [-0.5, 1.0])  # repeat the task
 
 
+def test_the_schedule_hands_the_published_rule_its_gap():
+    # Three features; a_o = 0 in every state (it collides, feature 0, and arrives, feature 2), the
+    # other action is safe and faster (feature 1).
+    target = np.array([-1000.0, 1.0, 1.0])
+    psi = np.array([[[0.2 * d, 0.0, 1.0], [0.0, 0.5, 0.0]] for d in (1.0, 2.0, 4.0, 8.0)])
+    steps = {}
+    for gap in ("all_features", "first_two_features"):
+        s = CurriculumSchedule(mode="dynamic", target=target, num_tasks=6, budget_episodes=600,
+                               preferences=[[0.0, 1.0, 1.0]], rho=0.5, rule="published", gap=gap)
+        steps[gap] = s.next_preference(psi)[0]
+    # All features: gap 1 - 0.5 = 0.5 over rate 0.2 d, steps [2.5, 1.25, 0.625, 0.3125]; the
+    # published index int(4 * 0.5) + 1 = 3 takes 0.3125. The first two: gap 0 - 0.5 = -0.5, every
+    # step negative and none non-negative to fall back to: the task repeats.
+    assert steps["all_features"] == pytest.approx(-0.3125)
+    assert steps["first_two_features"] == 0.0
+
+
 def test_without_states_the_group_jumps_to_its_target():
     np.testing.assert_array_equal(schedule(num_tasks=6).next_preference(None), W_T)
 

@@ -79,6 +79,7 @@ def test_a_valid_config_resolves_w_T_from_the_env_and_allocates_the_heads():
         ({"budget_episodes": None}, "budget_episodes=...\\) must be a positive integer"),
         ({"budget_episodes": 3}, "must give each of the 6 tasks an episode"),
         ({"rule": "fraction"}, r"rule=...\) must be one of \('published', 'rho_fraction'\)"),
+        ({"gap": "arrival"}, r"gap=...\) must be one of \('all_features', 'first_two_features'\)"),
         ({"after_target": "continue"}, r"after_target=...\) must be one of"),
         ({"state_sampling": "random"}, r"state_sampling=...\) must be one of"),
     ],

@@ -48,6 +48,7 @@ def check_prefvec_config(config) -> None:
         fail(f"curriculum(num_states=...) must be an integer >= 1; got {config.curriculum_num_states!r}")
     for value, allowed, where in (
         (config.curriculum_rule, imc.RULES, "curriculum(rule=...)"),
+        (config.curriculum_gap, imc.GAPS, "curriculum(gap=...)"),
         (config.after_target, AFTER_TARGET, "curriculum(after_target=...)"),
         (config.curriculum_state_sampling, STATE_SAMPLING, "curriculum(state_sampling=...)"),
         (config.psi_network, PSI_NETWORKS, "training(psi_network=...)"),

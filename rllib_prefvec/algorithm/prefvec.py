@@ -134,6 +134,7 @@ class PrefVeCConfig(DQNConfig):
         self.curriculum_state_sampling = "prioritized"
         self.curriculum_epsilon = imc.DEFAULT_EPSILON
         self.curriculum_rule = "published"
+        self.curriculum_gap = "all_features"
         self.after_target = "repeat"
 
     def curriculum(
@@ -150,6 +151,7 @@ class PrefVeCConfig(DQNConfig):
         state_sampling: str = NotProvided,
         epsilon: float = NotProvided,
         rule: str = NotProvided,
+        gap: str = NotProvided,
         after_target: str = NotProvided,
     ) -> "PrefVeCConfig":
         """The preference-vector curriculum.
@@ -171,6 +173,11 @@ class PrefVeCConfig(DQNConfig):
             rule: the dynamic rule: ``"published"`` (Eq. 10 with signed values as the authors' code
                 computes it: few large steps) or ``"rho_fraction"`` (a fraction ρ of the states
                 changes its greedy action: many small steps). See ``rllib_prefvec.curriculum``.
+            gap: what ``rule="published"`` measures an action's gap (ψ(a_o) − ψ(a))·w on:
+                ``"all_features"`` (Eq. 8) or ``"first_two_features"``, what the authors' code
+                computes (written for two features: ``w_0`` on feature 0, 1 on feature 1, the rest
+                left out). The same with two features and ``w_1 = 1`` (GridWorld, Merge); on
+                Intersection the second leaves the arrival feature out.
             after_target: once w_T is reached before the last task, ``"repeat"`` trains w_T again
                 as a new task at every remaining switch (the published code) or ``"stop"`` keeps
                 training the task that reached it.
@@ -187,6 +194,7 @@ class PrefVeCConfig(DQNConfig):
             curriculum_state_sampling=state_sampling,
             curriculum_epsilon=epsilon,
             curriculum_rule=rule,
+            curriculum_gap=gap,
             after_target=after_target,
         )
 
@@ -388,6 +396,7 @@ class PrefVeC(DQN):
             margin=self.config.curriculum_epsilon,
             exploration=tuple(self.config.exploration_epsilon),
             rule=self.config.curriculum_rule,
+            gap=self.config.curriculum_gap,
             after_target=self.config.after_target,
         )
         # The replay-ratio bookkeeping of training_step.

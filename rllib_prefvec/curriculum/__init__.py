@@ -7,6 +7,7 @@ rules, so ``from rllib_prefvec.curriculum import next_preference_published`` wor
 
 from rllib_prefvec.curriculum.rules import (
     DEFAULT_EPSILON,
+    GAPS,
     RULES,
     current_group,
     imc_groups,
@@ -14,11 +15,13 @@ from rllib_prefvec.curriculum.rules import (
     min_switch_deltas,
     next_preference,
     next_preference_published,
+    published_gap_weights,
     published_step,
 )
 
 __all__ = [
     "DEFAULT_EPSILON",
+    "GAPS",
     "RULES",
     "current_group",
     "imc_groups",
@@ -26,5 +29,6 @@ __all__ = [
     "min_switch_deltas",
     "next_preference",
     "next_preference_published",
+    "published_gap_weights",
     "published_step",
 ]

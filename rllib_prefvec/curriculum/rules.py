@@ -78,12 +78,15 @@ def _states(psi: Any, w: Any, other: Any, other_name: str) -> tuple[np.ndarray, 
     return psi_np, w_np, other_np
 
 
-def _gaps_and_rates(psi: np.ndarray, w: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per state and action: gap ``(ψ(a_o) − ψ(a))·w ≥ 0``, rate ``(ψ(a) − ψ(a_o))·u``, and ``a_o``."""
+def _gaps_and_rates(psi: np.ndarray, w: np.ndarray, u: np.ndarray,
+                    gap_weights: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per state and action: gap ``(ψ(a_o) − ψ(a))·gap_weights`` (default ``w``: ≥ 0), rate
+    ``(ψ(a) − ψ(a_o))·u``, and ``a_o = argmax_a ψ(a)·w``."""
     q = psi @ w  # (N, A)
     rows = np.arange(len(q))
     greedy = np.argmax(q, axis=1)
-    gap = q[rows, greedy][:, None] - q
+    gapped = q if gap_weights is None else psi @ gap_weights
+    gap = gapped[rows, greedy][:, None] - gapped
     rate = (psi - psi[rows, greedy][:, None, :]) @ u
     return gap, rate, greedy
 
@@ -162,9 +165,31 @@ def next_preference(psi: Any, w: Any, w_target: Any, rho: float, epsilon: float 
 
 
 RULES = ("published", "rho_fraction")
+# What the published rule's gap (ψ(a_o) − ψ(a))·w reads: every feature (Eq. 8), or what the
+# authors' code reads, which was written for two features.
+GAPS = ("all_features", "first_two_features")
 
 
-def published_step(psi: Any, w: Any, direction: Any, rho: float) -> float:
+def published_gap_weights(w: Any, gap: str = "all_features") -> np.ndarray | None:
+    """The weights of the published rule's gap: None for ``w`` itself (``"all_features"``, Eq. 8).
+
+    ``"first_two_features"`` is what the authors' code computes (``model_prefvec/model.py``,
+    ``FastRLWrapper.calculate_min_changes``: ``kl * w[0] + sf_12 - sf_22`` from features 0 and 1
+    only): ``w_0`` on feature 0, 1 on feature 1 and 0 on every other, whatever their weights. With
+    two features and ``w_1 = 1`` (GridWorld, Merge) that is ``w`` itself; on Intersection it leaves
+    the arrival feature out.
+    """
+    if gap not in GAPS:
+        raise ValueError(f"gap must be one of {GAPS}; got {gap!r}")
+    w_np = to_numpy(w, "w", 1)
+    if gap == "all_features" or len(w_np) < 2:
+        return None
+    weights = np.zeros(len(w_np))
+    weights[0], weights[1] = w_np[0], 1.0
+    return None if np.array_equal(weights, w_np) else weights
+
+
+def published_step(psi: Any, w: Any, direction: Any, rho: float, gap: str = "all_features") -> float:
     """The signed step of the published dynamic rule along ``direction`` (Eq. 10 as the authors' code computes it).
 
     Per state s, with ``a_o = argmax_a ψ(s,a)·w``, gap ``g_a = (ψ(s,a_o) − ψ(s,a))·w ≥ 0`` and rate
@@ -182,13 +207,15 @@ def published_step(psi: Any, w: Any, direction: Any, rho: float) -> float:
         w: the finished task's preference, shape (d,).
         direction: unit direction ``u`` of the group being raised (``sign(w_T^j)`` on the group), shape (d,).
         rho: the published code's ρ, in (0, 1]. Paper: 0.1.
+        gap: the features the gap reads (``published_gap_weights``): ``"all_features"`` (Eq. 8)
+            or ``"first_two_features"`` (the authors' code; a gap may then be negative).
 
     Returns:
         The step along ``direction``: > 0 (maybe ``inf``) to move, ≤ 0 to repeat the task.
     """
     _check_rho(rho)
     psi_np, w_np, u = _states(psi, w, direction, "direction")
-    gap, rate, greedy = _gaps_and_rates(psi_np, w_np, u)
+    gap, rate, greedy = _gaps_and_rates(psi_np, w_np, u, published_gap_weights(w_np, gap))
     rows = np.arange(len(gap))
     steps = np.full(gap.shape, -np.inf)  # "never": the published NaN -> +inf change
     moving = rate != 0
@@ -205,7 +232,7 @@ def published_step(psi: Any, w: Any, direction: Any, rho: float) -> float:
     return float(not_negative[-1]) if len(not_negative) else step
 
 
-def next_preference_published(psi: Any, w: Any, w_target: Any, rho: float):
+def next_preference_published(psi: Any, w: Any, w_target: Any, rho: float, gap: str = "all_features"):
     """The next task's preference by the published dynamic rule; ``w`` itself means "repeat the task".
 
     Raises the current IMC group ``G`` along ``u_j = sign(w_T^j)``, ``j ∈ G``, by
@@ -218,6 +245,7 @@ def next_preference_published(psi: Any, w: Any, w_target: Any, rho: float):
         w: the finished task's preference, shape (d,).
         w_target: the target preference ``w_T``, shape (d,).
         rho: in (0, 1]. Paper: 0.1.
+        gap: the features ``published_step``'s gap reads: ``"all_features"`` or ``"first_two_features"``.
 
     Returns:
         ``w_{i+1}``, shape (d,): ``w_T`` once every group is at target.
@@ -230,7 +258,7 @@ def next_preference_published(psi: Any, w: Any, w_target: Any, rho: float):
         return like(target.copy(), w_target)
     direction = np.zeros(len(w_np))
     direction[group] = np.sign(target[group])
-    step = published_step(psi, w_np, direction, rho)
+    step = published_step(psi, w_np, direction, rho, gap)
     following = w_np.copy()
     if step > 0:
         following = w_np + min(step, np.finfo(np.float64).max) * direction

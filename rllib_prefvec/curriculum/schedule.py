@@ -35,6 +35,7 @@ class CurriculumSchedule:
         exploration: ``(start, end, fraction)`` of each task's linear ε schedule.
         rule: dynamic rule, ``"published"`` (Eq. 10 as the authors' code computes it) or
             ``"rho_fraction"`` (a fraction ρ of the states changes action).
+        gap: the features the published rule's gap reads, ``"all_features"`` or ``"first_two_features"``.
         after_target: ``"repeat"`` (train w_T again at every remaining switch) or ``"stop"``.
     """
 
@@ -47,6 +48,7 @@ class CurriculumSchedule:
     margin: float = imc.DEFAULT_EPSILON
     exploration: Sequence[float] = (0.5, 0.01, 0.4)
     rule: str = "published"
+    gap: str = "all_features"
     after_target: str = "repeat"
     task: int = 0
     task_start_episode: int = 0
@@ -84,7 +86,7 @@ class CurriculumSchedule:
             jumped[group] = self.target[group]
             return jumped
         if self.rule == "published":
-            return imc.next_preference_published(psi, self.preference, self.target, self.rho)
+            return imc.next_preference_published(psi, self.preference, self.target, self.rho, self.gap)
         return imc.next_preference(psi, self.preference, self.target, self.rho, self.margin)
 
     def advance(self, w_next: Sequence[float], episodes_total: int, changed_fraction: float) -> int:
