@@ -14,10 +14,10 @@ The config this runs (rllib_prefvec/algorithm/variants.py), with the paper's def
 How to run (the paper's budget is 20,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/gridworld_fastrl.py [--episodes 20000] [--seed 0] [--num-env-runners 2]
 
-Results to expect: not measured with the defaults of 2026-12-15 (the published code's settings,
-terminal time limit). With the earlier defaults (2026-12-13, 3,000 episodes, 3 seeds, 2.4 min a
-run; docs/results-gridworld.md, "All nine algorithms"): final evaluation success 0.10 +- 0.07 and collisions
-0.00 -- it stood still.
+Results to expect (docs/results-gridworld.md, "FastRL and PrefVeC_D with unweighted PER"): it
+stands still, as DQN does. Seed 0 at 20,000 episodes (2026-12-21, 49.4 min): 0.19 success and
+0.00 collisions in its GPI evaluation from 1,511 episodes on, never solved. With the earlier
+defaults (2026-12-13, 3,000 episodes, 3 seeds): final evaluation success 0.10 +- 0.07, collisions 0.00.
 """
 
 import sys
