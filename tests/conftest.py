@@ -3,20 +3,14 @@
 import pytest
 
 
-# Integration tests that start no Ray: stock and fast highway-env side by side, OmniSafe's own
-# worker processes. They run with the unit tests.
-WITHOUT_RAY = ("tests/test_highway_speedups.py", "tests/test_omnisafe_baselines.py", "tests/test_omnisafe_categorical.py")
-
-
 def pytest_collection_modifyitems(items):
-    # `make test` runs two pytest-xdist workers with --dist loadgroup: the integration tests that
-    # use Ray, each on both CPUs, stay together on one worker, one after another, while the other
-    # worker runs the unit tests and the integration tests without Ray beside them. Two Ray tests
-    # at once would each get half the CPUs they were written for.
+    # `make test` runs two pytest-xdist workers with --dist loadgroup: every integration test runs
+    # on one worker, one after another, while the other runs the unit tests. Most integration
+    # tests use both CPUs (two Ray trials, or stock and fast highway-env side by side); two of them
+    # at once would each get half the CPUs they were written for, and take twice as long.
     for item in items:
         if item.get_closest_marker("integration") is not None:
-            without_ray = item.nodeid.startswith(WITHOUT_RAY)
-            item.add_marker(pytest.mark.xdist_group("integration_without_ray" if without_ray else "integration"))
+            item.add_marker(pytest.mark.xdist_group("integration"))
 
 
 @pytest.fixture(scope="session")
