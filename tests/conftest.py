@@ -1,6 +1,15 @@
 """Test-run settings shared by every module."""
 
+import os
+
 import pytest
+
+
+def pytest_configure(config):
+    # Two pytest-xdist workers and the Ray workers they start share the cores: one math-library
+    # thread each, set before torch is first imported (torch reads it once). The networks here are
+    # small, so a second thread only waits for the first.
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
 def pytest_collection_modifyitems(items):
@@ -20,8 +29,6 @@ def two_cpu_ray(tmp_path_factory):
     Started once: a Ray start and stop cost seconds each. Its workers (and this process) build the
     SUMO network into a temporary cache, never into the user's home folder.
     """
-    import os
-
     import ray
 
     previous = os.environ.get("PREFVEC_SUMO_CACHE")

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from rllib_prefvec.envs.user_envs import USER_NAMESPACE, check_env_contract, contract_problems, resolve_env_id
-from rllib_prefvec.examples.ledge import BACK, FORWARD, LEFT, RIGHT, STAY, LedgeEnv
+from rllib_prefvec.examples.ledge import BACK, FORWARD, LEFT, RIGHT, STAY, LedgeEnv, greedy_outcomes
 from rllib_prefvec.harness.cli import EXIT_BAD_INPUT, EXIT_OK, main
 from rllib_prefvec.harness.registry import get_env
 
@@ -68,6 +68,16 @@ def test_the_ledge_follows_its_rules():
         _, _, terminated, truncated, info = env.step(STAY)
     assert terminated and not truncated and not info["is_success"] and not info["is_collision"]
     assert contract_problems(LedgeEnv()) == []
+
+    def the_way(observation):  # forward unless the next cell's gap is in this lane; then change lanes
+        cell, lane = observation[:7].argmax(), observation[7:].argmax()
+        if env.gap_lane(cell + 1) == lane:
+            return RIGHT if lane == 0 else LEFT
+        return FORWARD
+
+    assert greedy_outcomes(the_way) == (50, 0)
+    assert greedy_outcomes(lambda observation: STAY) == (0, 0)
+    assert greedy_outcomes(lambda observation: LEFT, episodes=20) == (0, 20)  # off the ledge within two steps
     with pytest.raises(ValueError, match="length must be in"):
         LedgeEnv(length=9)  # from cell 0 in lane 1 the goal is 13 steps away: past the time limit
 
@@ -112,72 +122,33 @@ def test_the_contract_check_returns_the_env_reset_when_it_holds():
         env.close()
 
 
-# Learning starts after 256 stored transitions instead of the paper's 1,280, for both algorithms,
-# so that each of PrefVeC_D's six tasks trains within its 133 episodes.
+# Learning starts after 256 stored transitions instead of the paper's 1,280, so that each of
+# PrefVeC_D's six tasks trains within its 133 episodes. benchmarks/ledge_prefvec_vs_dqn.py trains
+# RLlib DQN beside it with the same budget and warm-up (docs/own-env.md: it stands still).
 WARM_UP = {"num_steps_sampled_before_learning_starts": 256}
 BUDGET = 800
 
 
-def greedy_outcomes(act, episodes: int = 50) -> tuple[int, int]:
-    """(successes, falls) of ``act(observation) -> action`` over ``episodes`` seeded ledge episodes."""
-    env, successes, collisions = LedgeEnv(), 0, 0
-    for episode in range(episodes):
-        observation, _ = env.reset(seed=1000 + episode)
-        while True:
-            observation, _, terminated, truncated, info = env.step(act(observation))
-            if terminated or truncated:
-                successes += info["is_success"]
-                collisions += info["is_collision"]
-                break
-    return successes, collisions
-
-
-def train_to_budget(algo) -> None:
-    while algo.train()["env_runners"]["num_episodes_lifetime"] < BUDGET:
-        pass
-
-
-def trained_dqn_outcomes() -> tuple[int, int]:
-    """Greedy (successes, falls) of RLlib DQN with the settings every comparison gives it, the same budget and warm-up."""
-    import torch
-
-    from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
-
-    dqn_config = build_algorithm_config("dqn", TrialSettings(env=get_env(LEDGE), episodes=BUDGET, seed=0))
-    algo = dqn_config.training(**WARM_UP).evaluation(evaluation_interval=None).build_algo()
-    try:
-        train_to_budget(algo)
-        module = algo.get_module()
-        return greedy_outcomes(lambda observation: int(
-            module.forward_inference({"obs": torch.as_tensor(observation)[None]})["actions"][0]))
-    finally:
-        algo.stop()
-
-
 @pytest.mark.integration
-def test_prefvec_d_solves_the_ledge_from_python_and_rllib_dqn_does_not(two_cpu_ray):
-    import ray
+def test_prefvec_d_solves_the_ledge_from_python(two_cpu_ray):
     import torch
 
     from rllib_prefvec import PrefVeCConfig
     from rllib_prefvec.envs.tune_registration import register_tune_env
 
-    # DQN trains in a Ray task on the second CPU while PrefVeC_D trains here.
-    dqn_outcomes = ray.remote(num_cpus=1)(trained_dqn_outcomes).remote()
     config = (PrefVeCConfig().environment(register_tune_env(LEDGE))
               .curriculum(mode="dynamic", budget_episodes=BUDGET).training(**WARM_UP)
               .evaluation(evaluation_interval=None).debugging(seed=0))
     algo = config.build_algo()
     try:
-        train_to_budget(algo)
+        while algo.train()["env_runners"]["num_episodes_lifetime"] < BUDGET:
+            pass
         module = algo.get_module()  # GPI under w_T, greedily, as the harness evaluates
-        prefvec = greedy_outcomes(lambda observation: int(module.gpi_actions(torch.as_tensor(observation)[None])[0]))
+        outcomes = greedy_outcomes(lambda observation: int(module.gpi_actions(torch.as_tensor(observation)[None])[0]))
     finally:
         algo.stop()
-    dqn = ray.get(dqn_outcomes)
-    # Measured 2026-12-18 over seeds 0, 1, 2: PrefVeC_D 50, 46 and 50 of 50 with no fall; DQN 0 in each.
-    assert prefvec[0] >= 45 and prefvec[1] == 0, prefvec
-    assert dqn[0] <= 5, dqn
+    # Measured 2026-12-18 over seeds 0, 1, 2: 50, 46 and 50 of 50 with no fall.
+    assert outcomes[0] >= 45 and outcomes[1] == 0, outcomes
 
 
 @pytest.mark.integration

@@ -19,7 +19,7 @@ ends at the goal, at a fall, or after ``max_episode_steps`` steps.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -97,3 +97,17 @@ class LedgeEnv(PreferenceMixin, gym.Env):
         terminated, truncated = end_of_episode(fell or arrived, self.steps >= self.max_episode_steps, self.time_limit)
         info = {"phi": phi, "is_collision": bool(fell), "is_success": bool(arrived)}
         return self._observation(), self.scalar_reward(phi), terminated, truncated, info
+
+
+def greedy_outcomes(act: Callable[[np.ndarray], int], episodes: int = 50, first_seed: int = 1000) -> tuple[int, int]:
+    """(successes, falls) of ``act(observation) -> action`` over ``episodes`` ledge episodes seeded from ``first_seed``."""
+    env, successes, falls = LedgeEnv(), 0, 0
+    for episode in range(episodes):
+        observation, _ = env.reset(seed=first_seed + episode)
+        while True:
+            observation, _, terminated, truncated, info = env.step(act(observation))
+            if terminated or truncated:
+                successes += info["is_success"]
+                falls += info["is_collision"]
+                break
+    return successes, falls
