@@ -25,8 +25,9 @@ $(INSTALLED): $(BIN)/python pyproject.toml constraints.txt
 
 install: $(INSTALLED)
 
-# The integration tests run one after another on one pytest-xdist worker (tests/conftest.py), the
-# unit tests on the other beside them. The slowest tests are listed at the end.
+# Two pytest-xdist workers (tests/conftest.py): the integration tests that use both CPUs run one
+# after another on one, the single-core ones one after another on the other, the unit tests spread
+# over both. The slowest tests are listed at the end.
 test: install
 	$(BIN)/python -m pytest -n 2 --dist loadgroup --durations=15
 

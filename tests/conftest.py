@@ -13,13 +13,15 @@ def pytest_configure(config):
 
 
 def pytest_collection_modifyitems(items):
-    # `make test` runs two pytest-xdist workers with --dist loadgroup: every integration test runs
-    # on one worker, one after another, while the other runs the unit tests. Most integration
-    # tests use both CPUs (two Ray trials, or stock and fast highway-env side by side); two of them
-    # at once would each get half the CPUs they were written for, and take twice as long.
+    # `make test` runs two pytest-xdist workers with --dist loadgroup. The integration tests that
+    # use both CPUs (two Ray trials, a remote env runner, stock and fast highway-env side by side)
+    # run one after another on one worker: two of them at once would each get half the CPUs they
+    # were written for. The single-core ones (training in the test's own process, an OmniSafe
+    # worker) run one after another on the other worker, beside them and the unit tests.
     for item in items:
         if item.get_closest_marker("integration") is not None:
-            item.add_marker(pytest.mark.xdist_group("integration"))
+            single_core = item.get_closest_marker("single_core") is not None
+            item.add_marker(pytest.mark.xdist_group("integration_single_core" if single_core else "integration"))
 
 
 @pytest.fixture(scope="session")
@@ -33,7 +35,8 @@ def two_cpu_ray(tmp_path_factory):
 
     previous = os.environ.get("PREFVEC_SUMO_CACHE")
     os.environ["PREFVEC_SUMO_CACHE"] = str(tmp_path_factory.mktemp("sumo_cache"))  # Ray's workers inherit it
-    ray.init(num_cpus=2, include_dashboard=False)
+    # "local": a Ray of this process's own, even while the other pytest-xdist worker runs one.
+    ray.init(address="local", num_cpus=2, include_dashboard=False)
     yield
     ray.shutdown()
     if previous is None:

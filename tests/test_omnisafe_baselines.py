@@ -227,6 +227,7 @@ def test_bad_input_fails_before_any_process_starts(kwargs, error, match, tmp_pat
 # ----------------------------------------------------------------------------- real OmniSafe runs
 @pytest.mark.integration
 @pytest.mark.parametrize("algo", ["cpo", "p3o"])
+@pytest.mark.single_core
 def test_real_omnisafe_run_on_gridworld(algo, tmp_path):
     streamed = []
     imported_before = {name: name in sys.modules for name in ("omnisafe", "safety_gymnasium")}
@@ -258,6 +259,7 @@ def test_real_omnisafe_run_on_gridworld(algo, tmp_path):
 
 
 @pytest.mark.integration
+@pytest.mark.single_core
 def test_worker_failure_reaches_the_caller(tmp_path):
     with pytest.raises(RuntimeError, match="no_such_argument"):
         run_omnisafe("p3o", "gridworld", 10, 0, str(tmp_path), env_config={"no_such_argument": 1})

@@ -275,6 +275,7 @@ print(json.dumps(out))
 
 
 @pytest.mark.integration
+@pytest.mark.single_core
 def test_real_cpo_and_p3o_updates_change_the_categorical_actor_on_a_discrete_chain(tmp_path):
     out = run_python(CHAIN_PROBE.replace("LOG_DIR", repr(str(tmp_path))), timeout=180)
     for algo in ("CPO", "P3O"):
@@ -287,6 +288,7 @@ def test_real_cpo_and_p3o_updates_change_the_categorical_actor_on_a_discrete_cha
 
 
 @pytest.mark.integration
+@pytest.mark.single_core
 def test_real_paper_preset_run_on_gridworld(tmp_path):
     records = run_omnisafe("cpo", "gridworld", 60, 0, str(tmp_path), preset="paper", eval_interval=30,
                            eval_episodes=5, custom_cfgs={"algo_cfgs": {"steps_per_epoch": 100}})

@@ -130,6 +130,7 @@ BUDGET = 800
 
 
 @pytest.mark.integration
+@pytest.mark.single_core
 def test_prefvec_d_solves_the_ledge_from_python(two_cpu_ray):
     import torch
 

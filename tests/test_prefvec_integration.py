@@ -31,6 +31,7 @@ def train_until(algo, episodes):
             return result
 
 
+@pytest.mark.single_core
 def test_learned_successor_features_match_the_closed_form_on_a_chain(two_cpu_ray):
     gamma = 0.9
     config = (
@@ -63,6 +64,7 @@ def static_gridworld_config(budget=240, tasks=((0.0, 1.0), (-2.0, 1.0), (-1000.0
     )
 
 
+@pytest.mark.single_core
 def test_a_task_switch_restarts_epsilon_clears_the_buffer_and_freezes_the_head(two_cpu_ray):
     algo = static_gridworld_config().build_algo()
     try:
@@ -95,6 +97,7 @@ def test_a_task_switch_restarts_epsilon_clears_the_buffer_and_freezes_the_head(t
         algo.stop()
 
 
+@pytest.mark.single_core
 def test_checkpoint_mid_curriculum_restores_task_preferences_epsilon_and_frozen_heads(two_cpu_ray, tmp_path):
     algo = static_gridworld_config(budget=900).build_algo()  # tasks long enough for one more iteration
     try:
@@ -123,6 +126,7 @@ def test_checkpoint_mid_curriculum_restores_task_preferences_epsilon_and_frozen_
         restored.stop()
 
 
+@pytest.mark.single_core
 def test_the_learning_warm_up_counts_all_tasks_so_short_tasks_still_train(two_cpu_ray):
     # 3 tasks of 100 one-step episodes: no task's own buffer ever reaches the 150-step warm-up, but
     # the run does, during task 1; from then on every task trains once its buffer holds one batch.
@@ -160,6 +164,7 @@ def test_the_learning_warm_up_counts_all_tasks_so_short_tasks_still_train(two_cp
     assert not all(torch.equal(a, b) for a, b in zip(heads[2], heads[1]))
 
 
+@pytest.mark.single_core
 def test_the_published_schedule_waits_for_each_task_and_then_catches_up_at_twice_the_rate(two_cpu_ray):
     # One-step episodes: every episode is one transition. Each task's own buffer must hold more
     # than 40 before any update; the updates owed meanwhile are made up at most 2 per episode.
@@ -193,7 +198,8 @@ def test_the_published_schedule_waits_for_each_task_and_then_catches_up_at_twice
     assert episodes - 4 <= steps <= episodes  # caught up: one update per episode over the whole run
 
 
-@pytest.mark.parametrize("num_env_runners", [1, 0])  # 0: the local runner, synced without RLlib's ray.put
+# 0: the local runner, synced without RLlib's ray.put; 1 is a remote runner beside the trial (both CPUs).
+@pytest.mark.parametrize("num_env_runners", [1, pytest.param(0, marks=pytest.mark.single_core)])
 def test_a_switch_and_new_epsilons_without_an_update_still_reach_the_env_runners(two_cpu_ray, num_env_runners):
     # Task 0 trains; task 1's fresh buffer must refill before it can. Meanwhile the switch and the
     # decaying ε change only module buffers, and RLlib's runners skip a weight sync whose sequence
@@ -269,6 +275,7 @@ def test_each_variant_trains_on_gridworld(two_cpu_ray, tmp_path, variant, num_en
 
 
 @pytest.mark.parametrize("ratio, per_call", [({"updates_per_episode": 10}, 3), ({"updates_per_env_step": 0.5}, 10)])
+@pytest.mark.single_core
 def test_updates_follow_the_replay_ratio_in_learner_calls_of_at_most_the_set_size(two_cpu_ray, ratio, per_call):
     # One-step episodes: an episode is one env step. Learning starts once over the run (not per
     # task) and nothing is caught up, so each training step does exactly what its new data owes.
@@ -303,6 +310,7 @@ def test_updates_follow_the_replay_ratio_in_learner_calls_of_at_most_the_set_siz
     assert history[-1][1] > 0
 
 
+@pytest.mark.single_core
 def test_a_learning_step_writes_the_learners_priorities_back_to_the_sampled_transitions(two_cpu_ray):
     config = (
         PrefVeCConfig()
@@ -338,6 +346,7 @@ def test_a_learning_step_writes_the_learners_priorities_back_to_the_sampled_tran
         assert buffer._sum_segment[index] == pytest.approx(priority ** alpha)
 
 
+@pytest.mark.single_core
 def test_each_iteration_logs_the_share_of_replayed_transitions_per_reward_feature(two_cpu_ray):
     algo = static_gridworld_config().build_algo()
     buffer = algo.local_replay_buffer
@@ -365,6 +374,7 @@ def test_each_iteration_logs_the_share_of_replayed_transitions_per_reward_featur
     assert result["replay"]["goal_fraction"] == pytest.approx(np.mean(phi[:, 1] != 0))
 
 
+@pytest.mark.single_core
 def test_a_dynamic_switch_takes_the_published_rules_step_on_the_finished_heads_successor_features(
     two_cpu_ray, monkeypatch
 ):
