@@ -16,6 +16,24 @@ def closed_port() -> int:
         return sock.getsockname()[1]
 
 
+@pytest.fixture
+def ray_starts(monkeypatch) -> list:
+    """The addresses the CLI tried to start or reach Ray with; a start fails instead of happening.
+
+    Bad input must be refused before Ray starts. Asking whether Ray is initialised cannot tell: the
+    pytest-xdist worker may hold a Ray of its own for the integration tests.
+    """
+    calls = []
+
+    def refuse(address):
+        calls.append(address)
+        raise RuntimeError("the CLI started Ray before refusing the input")
+
+    for module in ("rllib_prefvec.harness.training", "rllib_prefvec.harness.compare"):
+        monkeypatch.setattr(f"{module}.init_ray", refuse)
+    return calls
+
+
 def run_cli(argv) -> int:
     """`main`'s exit code, whether it returns it or argparse raises SystemExit with it."""
     try:
@@ -43,13 +61,13 @@ def run_cli(argv) -> int:
          "argument --time-limit: invalid choice: 'bootstrap' (choose from 'terminal', 'truncate')"),
     ],
 )
-def test_bad_input_exits_2_with_one_line_before_ray_starts(args, message, capsys):
+def test_bad_input_exits_2_with_one_line_before_ray_starts(args, message, capsys, ray_starts):
     args = [a.replace("PORT", str(closed_port())) for a in args]
     assert run_cli(["train", *args]) == EXIT_BAD_INPUT
     err = capsys.readouterr().err
     assert message in err
     assert len(err.strip().splitlines()) == 1
-    assert "ray" not in sys.modules or not sys.modules["ray"].is_initialized()
+    assert ray_starts == []
 
 
 def test_console_script_reports_bad_input_without_importing_ray():
@@ -79,14 +97,12 @@ def test_env_runners_for_an_omnisafe_algorithm_are_refused(capsys):
     assert code == EXIT_BAD_INPUT and "leave out --num-env-runners" in capsys.readouterr().err
 
 
-def test_run_training_rejects_a_stop_past_the_budget_before_ray_starts(tmp_path):
-    import sys as _sys
-
+def test_run_training_rejects_a_stop_past_the_budget_before_ray_starts(tmp_path, ray_starts):
     from rllib_prefvec.harness.training import run_training
 
     with pytest.raises(ValueError, match=r"stop_episodes must be in \[1, episodes=10\]; got 20"):
         run_training(env="gridworld", algo="prefvec_d", episodes=10, stop_episodes=20, storage=tmp_path)
-    assert "ray" not in _sys.modules or not __import__("ray").is_initialized()
+    assert ray_starts == []
 
 
 def test_report_on_a_missing_folder_says_what_to_pass(tmp_path, capsys):
@@ -95,16 +111,16 @@ def test_report_on_a_missing_folder_says_what_to_pass(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "pass the experiment folder `prefvec compare` printed" in err
 
 
-def test_compare_rejects_a_stop_past_the_budget_and_more_learners_than_prefvec_takes(tmp_path, capsys):
+def test_compare_rejects_a_stop_past_the_budget_and_more_learners_than_prefvec_takes(tmp_path, capsys, ray_starts):
     base = ["compare", "--env", "gridworld", "--seeds", "1", "--episodes", "10", "--storage", str(tmp_path)]
     assert run_cli([*base, "--algos", "dqn,prefvec_s", "--num-learners", "3"]) == EXIT_BAD_INPUT
     assert "--num-learners 3 with prefvec_s" in capsys.readouterr().err
     assert run_cli([*base, "--algos", "dqn", "--stop-at", "20"]) == EXIT_BAD_INPUT
     assert "--stop-at must be in [1, --episodes=10]; got 20" in capsys.readouterr().err
-    assert "ray" not in sys.modules or not sys.modules["ray"].is_initialized()
+    assert ray_starts == []
 
 
-def test_prefvec_settings_parse_as_json_and_unknown_ones_are_refused_before_ray_starts(tmp_path, capsys):
+def test_prefvec_settings_parse_as_json_and_unknown_ones_are_refused_before_ray_starts(tmp_path, capsys, ray_starts):
     from rllib_prefvec.harness.cli import parse_settings
 
     assert parse_settings(["td_loss=huber", "grad_clip=null", "max_tasks=3", "rho=0.2"], "--set") == {
@@ -116,10 +132,10 @@ def test_prefvec_settings_parse_as_json_and_unknown_ones_are_refused_before_ray_
     assert "PrefVeCConfig.training() does not take these settings" in capsys.readouterr().err
     assert run_cli([*base, "--curriculum", "bogus=1"]) == EXIT_BAD_INPUT
     assert "PrefVeCConfig.curriculum() does not take these settings" in capsys.readouterr().err
-    assert "ray" not in sys.modules or not sys.modules["ray"].is_initialized()
+    assert ray_starts == []
 
 
-def test_omnisafe_settings_nest_reach_the_comparison_and_unknown_ones_are_refused(tmp_path, monkeypatch, capsys):
+def test_omnisafe_settings_nest_reach_the_comparison_and_unknown_ones_are_refused(tmp_path, monkeypatch, capsys, ray_starts):
     from rllib_prefvec.harness import compare
     from rllib_prefvec.harness.cli import parse_nested_settings
 
@@ -147,7 +163,7 @@ def test_omnisafe_settings_nest_reach_the_comparison_and_unknown_ones_are_refuse
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and says in err, err
     assert calls == [{"algo_cfgs": {"steps_per_epoch": 20000}}]
-    assert "ray" not in sys.modules or not sys.modules["ray"].is_initialized()
+    assert ray_starts == []
 
 
 def test_compare_runs_the_seeds_from_first_seed_on(tmp_path, monkeypatch, capsys):
@@ -183,7 +199,7 @@ def test_train_says_whether_it_reached_its_budget_or_was_stopped(tmp_path, monke
     assert says in capsys.readouterr().out
 
 
-def test_env_options_the_env_does_not_take_are_one_line_errors_before_ray_starts(tmp_path, capsys):
+def test_env_options_the_env_does_not_take_are_one_line_errors_before_ray_starts(tmp_path, capsys, ray_starts):
     base = ["--env", "gridworld", "--episodes", "10", "--storage", str(tmp_path)]
     cases = [(["train", "--algo", "dqn", *base, "--env-set", "no_such_option=1"], "does not take the env options"),
              (["compare", "--algos", "dqn", *base, "--env-set", "target_preference=[1]"], "one weight per reward feature"),
@@ -192,4 +208,4 @@ def test_env_options_the_env_does_not_take_are_one_line_errors_before_ray_starts
         assert run_cli(argv) == EXIT_BAD_INPUT
         err = capsys.readouterr().err
         assert message in err and err.count("\n") == 1, err
-    assert "ray" not in sys.modules or not sys.modules["ray"].is_initialized()
+    assert ray_starts == []
