@@ -178,6 +178,7 @@ def test_a_comparison_stopped_by_sigterm_resumes_without_redoing_finished_trials
 
 
 @pytest.mark.integration
+@pytest.mark.single_core
 def test_a_resumed_prefvec_trial_continues_its_task_epsilon_buffer_and_evaluation_schedule(two_cpu_ray, tmp_path):
     import numpy as np
     from ray.rllib.core import DEFAULT_MODULE_ID
@@ -226,6 +227,7 @@ def test_a_resumed_prefvec_trial_continues_its_task_epsilon_buffer_and_evaluatio
 
 
 @pytest.mark.integration
+@pytest.mark.single_core
 def test_a_checkpoint_cut_off_mid_write_resumes_from_the_one_kept_before_it(two_cpu_ray, tmp_path):
     import torch
     from ray.rllib.core import DEFAULT_MODULE_ID
@@ -340,6 +342,7 @@ def result_rows(trial_dir: Path) -> list[dict]:
 
 
 @pytest.mark.integration
+@pytest.mark.single_core
 def test_resume_with_a_later_stop_at_continues_finished_trials_from_their_checkpoints(two_cpu_ray, tmp_path):
 
     from rllib_prefvec.harness.compare import EPISODES_FILE, experiment_settings, run_comparison

@@ -116,6 +116,7 @@ def hand_set_library(two_cpu_ray, tmp_path_factory):
 
 
 @pytest.mark.integration
+@pytest.mark.single_core
 def test_zero_shot_preferences_and_single_heads_act_as_their_values_say(hand_set_library):
     from rllib_prefvec.harness.library_evaluation import evaluate
 
@@ -132,6 +133,7 @@ def test_zero_shot_preferences_and_single_heads_act_as_their_values_say(hand_set
 
 
 @pytest.mark.integration
+@pytest.mark.single_core
 def test_the_cli_prints_the_table_and_writes_a_gif(hand_set_library, tmp_path, capsys):
     video = tmp_path / "episodes.gif"
     code = main(["evaluate", str(hand_set_library), "--w", "0,1", "--episodes", "4", "--policy", "task:0,gpi",
@@ -148,6 +150,7 @@ def test_the_cli_prints_the_table_and_writes_a_gif(hand_set_library, tmp_path, c
 
 
 @pytest.mark.integration
+@pytest.mark.single_core
 def test_the_trials_seed_replays_its_own_evaluation(tmp_path, capsys):
     # 30 episodes fit in PrefVeC's first iteration (250 env steps of 1–7-step episodes), so the
     # trial evaluates once, at the budget, with the weights of its final checkpoint. Seed 0's

@@ -153,6 +153,7 @@ def test_prefvec_d_solves_the_ledge_from_python(two_cpu_ray):
 
 
 @pytest.mark.integration
+@pytest.mark.single_core
 def test_the_cli_trains_your_env_by_module_and_class(two_cpu_ray, tmp_path, capsys):
     code = main(["train", "--env", LEDGE, "--algo", "prefvec_d", "--episodes", "60", "--eval-episodes", "5",
                  "--storage", str(tmp_path)])

@@ -235,6 +235,7 @@ def test_a_switch_and_new_epsilons_without_an_update_still_reach_the_env_runners
     assert runners == [expected]
 
 
+@pytest.mark.single_core
 def test_tune_tuner_and_tune_run_both_train_prefvec(two_cpu_ray, tmp_path):
     config = static_gridworld_config(budget=1000)
     results = tune.Tuner(
@@ -252,8 +253,9 @@ def test_tune_tuner_and_tune_run_both_train_prefvec(two_cpu_ray, tmp_path):
 
 
 # Two remote env runners for one variant (each costs a worker start); the rest sample in the trial.
-@pytest.mark.parametrize("variant, num_env_runners", [("prefvec_d", 2), ("prefvec_s", 0), ("fastrl", 0),
-                                                      ("prefvec_d_per", 0)])
+@pytest.mark.parametrize("variant, num_env_runners", [
+    ("prefvec_d", 2), *(pytest.param(variant, 0, marks=pytest.mark.single_core)
+                        for variant in ("prefvec_s", "fastrl", "prefvec_d_per"))])
 def test_each_variant_trains_on_gridworld(two_cpu_ray, tmp_path, variant, num_env_runners, capsys):
     code = main(["train", "--env", "gridworld", "--algo", variant, "--episodes", "300",
                  "--num-env-runners", str(num_env_runners), "--storage", str(tmp_path), "--eval-interval", "150",
@@ -423,6 +425,7 @@ algo.stop()
 """
 
 
+@pytest.mark.single_core
 def test_a_run_resumed_in_a_fresh_process_learns_exactly_what_an_uninterrupted_one_does(two_cpu_ray, tmp_path):
     import subprocess
     import sys

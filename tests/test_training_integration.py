@@ -25,6 +25,7 @@ def only_trial_dir(storage: Path) -> Path:
     return trial
 
 
+@pytest.mark.single_core
 def test_console_script_trains_dqn_and_writes_results_and_a_checkpoint(tmp_path):
     prefvec = Path(sys.executable).parent / "prefvec"
     completed = subprocess.run(
@@ -67,7 +68,7 @@ def test_console_script_trains_dqn_and_writes_results_and_a_checkpoint(tmp_path)
 
 
 # In the trial's process and in a remote env runner (one is enough: each runner is its own process).
-@pytest.mark.parametrize("num_env_runners", [0, 1])
+@pytest.mark.parametrize("num_env_runners", [pytest.param(0, marks=pytest.mark.single_core), 1])
 def test_a_crashing_env_fails_the_trial_with_its_error(two_cpu_ray, tmp_path, capsys, monkeypatch, num_env_runners):
     monkeypatch.setitem(
         registry.ENVS, "broken", registry.EnvEntry("broken", f"tests.broken_env:{BROKEN_ID}", "raises on step 3")
@@ -82,7 +83,7 @@ def test_a_crashing_env_fails_the_trial_with_its_error(two_cpu_ray, tmp_path, ca
 
 
 # PPO samples on two remote runners (what an on-policy batch must gather); SAC in the trial's process.
-@pytest.mark.parametrize("algo, num_env_runners", [("ppo", 2), ("sac", 0)])
+@pytest.mark.parametrize("algo, num_env_runners", [("ppo", 2), pytest.param("sac", 0, marks=pytest.mark.single_core)])
 def test_rllib_baselines_train_on_a_two_cpu_ray(two_cpu_ray, tmp_path, capsys, algo, num_env_runners):
     started = time.monotonic()
     code = main(["train", "--env", "gridworld", "--algo", algo, "--episodes", "60",
