@@ -35,6 +35,22 @@ def test_gpi_torch_in_torch_out():
     assert gpi_actions(torch.tensor(PSI), np.array([0.0, 1.0])).tolist() == [1, 2]
 
 
+@pytest.mark.parametrize("combine, weighted, unweighted", [
+    # δ = [0.01, -0.5, 0.25] and [-0.002, 0.1, 0], w = [-1000, 1, 1], by hand:
+    ("magnitudes", [10 + 0.5 + 0.25, 2 + 0.1], [0.76, 0.102]),   # Σ|w δ|, Σ|δ|
+    ("signed", [abs(-10 - 0.5 + 0.25), abs(2 + 0.1)], [0.24, 0.098]),   # |Σ w δ|, |Σ δ|
+    ("published", [abs(-10 + 0.5 + 0.25), abs(-2 + 0.1)], [0.24, 0.098]),   # |Σ w |δ||, |Σ δ|
+])
+def test_priorities_combine_the_errors_as_named(combine, weighted, unweighted):
+    td = np.array([[0.01, -0.5, 0.25], [-0.002, 0.1, 0.0]])
+    w = np.array([-1000.0, 1.0, 1.0])
+    np.testing.assert_allclose(sf_priorities(td, w, combine=combine), weighted)
+    np.testing.assert_allclose(sf_priorities(td, w, mode="unweighted", combine=combine), unweighted)
+    on_torch = sf_priorities(torch.tensor(td, dtype=torch.float32), torch.tensor(w), combine=combine)
+    assert isinstance(on_torch, torch.Tensor) and on_torch.dtype == torch.float32
+    np.testing.assert_allclose(on_torch.numpy(), weighted, rtol=1e-6)
+
+
 def test_priorities_weighted_and_unweighted():
     td = np.array([[0.01, 0.5], [-0.002, -0.1]])
     w = np.array([-1000.0, 1.0])
@@ -52,6 +68,7 @@ def test_priorities_weighted_and_unweighted():
         (lambda: gpi_actions(np.zeros((1, 2, 3, 2)), [0, 1, 2]), r"w must have shape \(2,\)"),
         (lambda: gpi_actions(torch.full((1, 2, 3, 2), float("nan")), torch.zeros(2)), "psi must be finite"),
         (lambda: sf_priorities(np.zeros((4, 2)), [0, 1], mode="absolute"), "mode must be one of"),
+        (lambda: sf_priorities(np.zeros((4, 2)), [0, 1], combine="max"), "combine must be one of"),
         (lambda: sf_priorities(np.zeros(4), [0, 1]), "td must have 2 dimension"),
         (lambda: sf_priorities(torch.zeros(4, 3), torch.zeros(2)), r"w must have shape \(3,\)"),
         (lambda: sf_priorities(np.zeros((4, 2)), [np.inf, 1]), "w must be finite"),

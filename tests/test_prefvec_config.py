@@ -75,6 +75,7 @@ def test_a_valid_config_resolves_w_T_from_the_env_and_allocates_the_heads():
         ({"rho": float("nan")}, r"rho=...\) must be in \(0, 1\]"),
         ({"max_tasks": 0}, "max_tasks=...\\) must be an integer >= 1"),
         ({"priority": "absolute"}, "priority=...\\) must be one of"),
+        ({"priority_combine": "max"}, "priority_combine=...\\) must be one of"),
         ({"mode": "curriculum"}, "mode=...\\) must be one of"),
         ({"budget_episodes": None}, "budget_episodes=...\\) must be a positive integer"),
         ({"budget_episodes": 3}, "must give each of the 6 tasks an episode"),

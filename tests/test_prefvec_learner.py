@@ -171,7 +171,8 @@ def test_switch_task_syncs_the_target_network_and_sets_the_preference():
     assert learner.curriculum_state()["preferences"][1] == [-0.5, 1.0]
 
 
-def test_minibatched_updates_return_priorities_in_the_sampled_order():
+@pytest.mark.parametrize("combine", ["magnitudes", "published"])
+def test_minibatched_updates_return_priorities_in_the_sampled_order(combine):
     from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
     from ray.rllib.utils.metrics import TD_ERROR_KEY
 
@@ -180,7 +181,7 @@ def test_minibatched_updates_return_priorities_in_the_sampled_order():
     from rllib_prefvec.algorithm.prefvec_loss import successor_features_td_loss
 
     config = (
-        PrefVeCConfig().environment(CHAIN_ID).curriculum(mode="none", budget_episodes=30)
+        PrefVeCConfig().environment(CHAIN_ID).curriculum(mode="none", budget_episodes=30, priority_combine=combine)
         .training(train_batch_size=16, lr=0.0)  # lr 0: the network is the same for every minibatch
     )
     config.validate()
@@ -205,7 +206,9 @@ def test_minibatched_updates_return_priorities_in_the_sampled_order():
             w, config.gamma,
         )
     # the published code's priority floor, added before RLlib's buffer raises it to the power α
-    torch.testing.assert_close(logged, sf_priorities(td, w) + config.priority_epsilon)
+    torch.testing.assert_close(logged, sf_priorities(td, w, combine=combine) + config.priority_epsilon)
+    other = "published" if combine == "magnitudes" else "magnitudes"
+    assert not torch.allclose(logged, sf_priorities(td, w, combine=other) + config.priority_epsilon)  # w_T = [-1, 1]
     assert config.priority_epsilon == 0.01
 
 

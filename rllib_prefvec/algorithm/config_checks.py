@@ -12,7 +12,7 @@ from rllib_prefvec.algorithm.successor_features_module import (EGO_ATTENTION_DEF
                                                                PSI_ARCHITECTURES, PSI_NETWORKS)
 from rllib_prefvec.constants import (AFTER_TARGET, CURRICULUM_MODES, IS_WEIGHT_NORMALIZATIONS, ONE_LEARNER_ONLY,
                                      STATE_SAMPLING)
-from rllib_prefvec.gpi import PRIORITY_MODES
+from rllib_prefvec.gpi import PRIORITY_COMBINES, PRIORITY_MODES
 
 
 def check_prefvec_config(config) -> None:
@@ -35,6 +35,8 @@ def check_prefvec_config(config) -> None:
         fail(f"curriculum(max_tasks=...) must be an integer >= 1; got {config.max_tasks!r}")
     if config.priority not in PRIORITY_MODES:
         fail(f"curriculum(priority=...) must be one of {PRIORITY_MODES}; got {config.priority!r}")
+    if config.priority_combine not in PRIORITY_COMBINES:
+        fail(f"curriculum(priority_combine=...) must be one of {PRIORITY_COMBINES}; got {config.priority_combine!r}")
     if config.curriculum_mode == "static" and not config.preferences:
         fail("mode='static' needs curriculum(preferences=[w_1, ..., w_T]), one row per task")
     if not (isinstance(config.budget_episodes, int) and config.budget_episodes >= 1):

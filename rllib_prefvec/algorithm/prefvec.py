@@ -130,6 +130,7 @@ class PrefVeCConfig(DQNConfig):
         self.max_tasks = 6
         self.budget_episodes: Optional[int] = None
         self.priority = "weighted"
+        self.priority_combine = "magnitudes"
         self.curriculum_num_states = 50_000
         self.curriculum_state_sampling = "prioritized"
         self.curriculum_epsilon = imc.DEFAULT_EPSILON
@@ -147,6 +148,7 @@ class PrefVeCConfig(DQNConfig):
         max_tasks: int = NotProvided,
         budget_episodes: Optional[int] = NotProvided,
         priority: str = NotProvided,
+        priority_combine: str = NotProvided,
         num_states: int = NotProvided,
         state_sampling: str = NotProvided,
         epsilon: float = NotProvided,
@@ -165,6 +167,10 @@ class PrefVeCConfig(DQNConfig):
             max_tasks: number of tasks of the dynamic curriculum, the last one w_T. Paper: 6.
             budget_episodes: total training budget in episodes, split evenly over the tasks.
             priority: replay priority, ``"weighted"`` (wPER, Eq. 12) or ``"unweighted"`` (Eq. 13).
+            priority_combine: how a transition's per-feature errors δ_j make its priority:
+                ``"magnitudes"`` (``Σ_j |w_j δ_j|``), ``"signed"`` (``|Σ_j w_j δ_j|``, Eq. 12 as
+                printed) or ``"published"`` (``|Σ_j w_j |δ_j||``, the authors' code); unweighted,
+                ``Σ_j |δ_j|`` or ``|Σ_j δ_j|``. See ``rllib_prefvec.gpi.sf_priorities``.
             num_states: states sampled from the finished task's buffer for the dynamic rule (N_max).
                 Published: 50,000.
             state_sampling: how those states are drawn: ``"prioritized"`` (by replay priority, the
@@ -190,6 +196,7 @@ class PrefVeCConfig(DQNConfig):
             max_tasks=max_tasks,
             budget_episodes=budget_episodes,
             priority=priority,
+            priority_combine=priority_combine,
             curriculum_num_states=num_states,
             curriculum_state_sampling=state_sampling,
             curriculum_epsilon=epsilon,

@@ -156,7 +156,8 @@ class PrefVeCTorchLearner(TorchLearner):
             reduction=config.loss_reduction,
         )
         # The published buffer stores (|e| + 0.01)^α, so no transition's priority reaches zero.
-        priorities = sf_priorities(td, w, mode=config.priority) + config.priority_epsilon
+        priorities = sf_priorities(td, w, mode=config.priority, combine=config.priority_combine)
+        priorities = priorities + config.priority_epsilon
         # RLlib's replay-buffer update reads the priorities from where DQN logs its TD errors.
         self.metrics.log_value(key=(module_id, TD_ERROR_KEY), value=priorities, reduce="item_series")
         # Reported with window 1, so only the call's last minibatch shows: logged once per call,
