@@ -132,6 +132,13 @@ def test_prefvec_settings_parse_as_json_and_unknown_ones_are_refused_before_ray_
     assert "PrefVeCConfig.training() does not take these settings" in capsys.readouterr().err
     assert run_cli([*base, "--curriculum", "bogus=1"]) == EXIT_BAD_INPUT
     assert "PrefVeCConfig.curriculum() does not take these settings" in capsys.readouterr().err
+    # A setting it takes with a value it does not allow: the same one line, still before Ray.
+    assert run_cli([*base, "--curriculum", "priority_combine=max"]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "curriculum(priority_combine=...) must be one of ('magnitudes', 'signed', 'published'); got 'max'" in err
+    assert len(err.strip().splitlines()) == 1
+    assert run_cli([*base, "--set", "td_loss=l1"]) == EXIT_BAD_INPUT
+    assert "training(td_loss=...) must be one of" in capsys.readouterr().err
     assert ray_starts == []
 
 

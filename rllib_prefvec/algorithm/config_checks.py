@@ -15,16 +15,16 @@ from rllib_prefvec.constants import (AFTER_TARGET, CURRICULUM_MODES, IS_WEIGHT_N
 from rllib_prefvec.gpi import PRIORITY_COMBINES, PRIORITY_MODES
 
 
-def check_prefvec_config(config) -> None:
-    """Raise a ``ValueError`` that names the setting and its allowed values for the first invalid one.
+def fail(message: str):
+    """Raise the one-line ``ValueError`` every check gives."""
+    raise ValueError(f"PrefVeCConfig: {message}")
 
-    Args:
-        config: the ``PrefVeCConfig`` to check; its env is built once to read the env contract.
+
+def check_prefvec_options(config) -> None:
+    """The checks that need neither the env nor the budget: each option's type, range or allowed values.
+
+    The CLI runs them on ``--set`` / ``--curriculum`` before Ray starts (``harness.compare``).
     """
-
-    def fail(message: str):
-        raise ValueError(f"PrefVeCConfig: {message}")
-
     if config.num_learners > 1:
         fail(f"num_learners={config.num_learners}: {ONE_LEARNER_ONLY}")
     if config.curriculum_mode not in CURRICULUM_MODES:
@@ -37,15 +37,6 @@ def check_prefvec_config(config) -> None:
         fail(f"curriculum(priority=...) must be one of {PRIORITY_MODES}; got {config.priority!r}")
     if config.priority_combine not in PRIORITY_COMBINES:
         fail(f"curriculum(priority_combine=...) must be one of {PRIORITY_COMBINES}; got {config.priority_combine!r}")
-    if config.curriculum_mode == "static" and not config.preferences:
-        fail("mode='static' needs curriculum(preferences=[w_1, ..., w_T]), one row per task")
-    if not (isinstance(config.budget_episodes, int) and config.budget_episodes >= 1):
-        fail(
-            "curriculum(budget_episodes=...) must be a positive integer: the total budget that the "
-            f"tasks split (the paper: 20,000 for GridWorld); got {config.budget_episodes!r}"
-        )
-    if config.budget_episodes < config.num_tasks:
-        fail(f"curriculum(budget_episodes={config.budget_episodes}) must give each of the {config.num_tasks} tasks an episode")
     if not (isinstance(config.curriculum_num_states, int) and config.curriculum_num_states >= 1):
         fail(f"curriculum(num_states=...) must be an integer >= 1; got {config.curriculum_num_states!r}")
     for value, allowed, where in (
@@ -86,6 +77,24 @@ def check_prefvec_config(config) -> None:
     start, end, fraction = config.exploration_epsilon
     if not (0 <= end <= 1 and 0 <= start <= 1 and 0 < fraction <= 1):
         fail("training(exploration_epsilon=(start, end, fraction)) needs ε in [0, 1], fraction in (0, 1]")
+
+
+def check_prefvec_config(config) -> None:
+    """Raise a ``ValueError`` that names the setting and its allowed values for the first invalid one.
+
+    Args:
+        config: the ``PrefVeCConfig`` to check; its env is built once to read the env contract.
+    """
+    check_prefvec_options(config)
+    if config.curriculum_mode == "static" and not config.preferences:
+        fail("mode='static' needs curriculum(preferences=[w_1, ..., w_T]), one row per task")
+    if not (isinstance(config.budget_episodes, int) and config.budget_episodes >= 1):
+        fail(
+            "curriculum(budget_episodes=...) must be a positive integer: the total budget that the "
+            f"tasks split (the paper: 20,000 for GridWorld); got {config.budget_episodes!r}"
+        )
+    if config.budget_episodes < config.num_tasks:
+        fail(f"curriculum(budget_episodes={config.budget_episodes}) must give each of the {config.num_tasks} tasks an episode")
 
     contract = config.env_contract()
     names, d = contract["feature_names"], len(contract["feature_names"])

@@ -87,14 +87,18 @@ def _algorithm_config(config: dict[str, Any], settings: TrialSettings):
 
 
 def check_prefvec_settings(training: dict[str, Any] | None, curriculum: dict[str, Any] | None) -> None:
-    """ValueError naming a setting ``PrefVeCConfig.training()`` / ``.curriculum()`` does not take."""
+    """ValueError naming a setting ``PrefVeCConfig.training()`` / ``.curriculum()`` does not take, or a
+    value it does not allow (the checks that need no env; the rest run when the trial builds)."""
+    from rllib_prefvec.algorithm.config_checks import check_prefvec_options
     from rllib_prefvec.algorithm.prefvec import PrefVeCConfig
 
+    config = PrefVeCConfig()
     for method, settings in (("training", training), ("curriculum", curriculum)):
         try:
-            getattr(PrefVeCConfig(), method)(**dict(settings or {}))
+            getattr(config, method)(**dict(settings or {}))
         except TypeError as error:
             raise ValueError(f"PrefVeCConfig.{method}() does not take these settings: {error}") from None
+    check_prefvec_options(config)
 
 
 def omnisafe_metrics(record: dict[str, Any]) -> dict[str, Any]:
