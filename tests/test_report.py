@@ -7,7 +7,8 @@ import pandas as pd
 import pytest
 
 from rllib_prefvec.harness.cli import EXIT_BAD_INPUT, EXIT_OK, main
-from rllib_prefvec.harness.report import curriculum_lines, load_trials, mean_curve, replay_share_table, summary_table, write_report
+from rllib_prefvec.harness.report import (curriculum_lines, load_trials, mean_curve, replay_share_table, rounds_table,
+                                          summary_table, write_report)
 
 
 def write_trial(experiment, algo, seed, at_episodes, success, collision, tasks=None, replayed_collisions=None,
@@ -54,6 +55,25 @@ def test_the_table_holds_the_hand_computed_numbers(experiment):
     assert table.loc["dqn", "final training collisions"] == "0.000 ± 0.000"
 
 
+def test_the_rounds_table_has_every_evaluation_round_once_with_its_task_and_w(experiment):
+    # a resumed trial repeats the rows between its last checkpoint and the stop: round 200 twice
+    write_trial(experiment, "prefvec_s", 0, [100, 200, 200, 300], [0.1, 0.2, 0.2, 0.4], [0.3, 0.2, 0.2, 0.0],
+                tasks=[0, 1, 1, 2])
+    rounds = rounds_table(load_trials(experiment), "gridworld")
+    assert len(rounds) == 2 * 2 + 2 * 3 + 3
+    static = rounds[rounds["algorithm"] == "prefvec_s"]
+    assert static["training episodes"].tolist() == [100, 200, 300]
+    assert static["eval success"].tolist() == [0.1, 0.2, 0.4]
+    assert static["eval collisions"].tolist() == [0.3, 0.2, 0.0]
+    assert static["training success"].tolist() == [0.05, 0.1, 0.2]  # write_trial: half the evaluation's
+    assert static["task"].tolist() == [0, 1, 2]
+    assert static["w collision"].tolist() == [0.0, -50.0, -1000.0]
+    dqn_seed1 = rounds[(rounds["algorithm"] == "dqn") & (rounds["seed"] == 1)]
+    assert dqn_seed1["eval collisions"].tolist() == [0.5, 0.0]
+    assert dqn_seed1["task"].isna().all()  # no curriculum
+    assert rounds_table(load_trials(experiment), "intersection").empty
+
+
 def test_curricula_are_one_panel_per_algorithm_with_each_seeds_moving_weight_and_switches(experiment):
     write_trial(experiment, "prefvec_s", 0, [100, 200, 300], [0.0] * 3, [0.0] * 3, tasks=[0, 0, 1])
     lines = curriculum_lines(load_trials(experiment), "gridworld")
@@ -97,10 +117,12 @@ def test_the_command_writes_tables_and_plots(experiment, tmp_path, capsys):
     out = tmp_path / "report"
     assert main(["report", str(experiment), "--out", str(out)]) == EXIT_OK
     assert "| prefvec_d | 2 |" in capsys.readouterr().out
-    for name in ("gridworld.md", "gridworld.csv", "gridworld_comparison.png", "gridworld_curricula.png"):
+    for name in ("gridworld.md", "gridworld.csv", "gridworld_rounds.csv", "gridworld_comparison.png",
+                 "gridworld_curricula.png"):
         assert (out / name).stat().st_size > 0
     assert (out / "gridworld_comparison.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert len(pd.read_csv(out / "gridworld.csv")) == 2
+    assert len(pd.read_csv(out / "gridworld_rounds.csv")) == 2 * 2 + 2 * 3
     assert not (out / "gridworld_replay.png").exists()  # no replay metrics in this experiment
 
 

@@ -97,6 +97,33 @@ def summary_table(trials: list[Trial]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def rounds_table(trials: list[Trial], env: str) -> pd.DataFrame:
+    """Every evaluation round of every trial on ``env``: the curves behind the summary, one row per round.
+
+    Columns: algorithm, seed, training episodes at the round, evaluation success and collisions,
+    the training episodes' own rates at that iteration and, for PrefVeC, the task and its w.
+    """
+    rows = []
+    for (group_env, algo), group in _groups(trials).items():
+        if group_env != env:
+            continue
+        for trial in group:
+            progress = trial.progress
+            at = progress[progress["eval/at_episodes"] >= 0].drop_duplicates("eval/at_episodes")
+            weights = sorted(c for c in progress.columns if c.startswith("curriculum/w/"))
+            for _, row in at.iterrows():
+                record = {"algorithm": algo, "seed": trial.seed, "training episodes": int(row["eval/at_episodes"]),
+                          "eval success": float(row["eval/success_rate"]),
+                          "eval collisions": float(row["eval/collision_rate"])}
+                for key, name in (("success_rate", "training success"), ("collision_rate", "training collisions")):
+                    record[name] = float(row[key]) if key in progress else np.nan
+                if "curriculum/task" in progress:
+                    record["task"] = int(row["curriculum/task"])
+                    record.update({f"w {c.removeprefix('curriculum/w/')}": float(row[c]) for c in weights})
+                rows.append(record)
+    return pd.DataFrame(rows)
+
+
 def markdown_table(table: pd.DataFrame, columns: tuple[str, ...] = TABLE_COLUMNS) -> str:
     """``columns`` of a table (by default the summary table of one env) as markdown."""
     lines = ["| " + " | ".join(columns) + " |", "| " + " | ".join("---" for _ in columns) + " |"]
@@ -287,8 +314,9 @@ def load_experiments(experiment_dirs: list[str | Path]) -> list[Trial]:
 
 
 def write_report(experiment_dirs: str | Path | list[str | Path], out_dir: str | Path | None = None) -> list[Path]:
-    """Write ``<env>.md``, ``<env>.csv``, ``<env>_comparison.png``, ``<env>_curricula.png`` and, where
-    PrefVeC logged its replay composition, ``<env>_replay.png``; return them.
+    """Write ``<env>.md``, ``<env>.csv``, ``<env>_rounds.csv``, ``<env>_comparison.png``,
+    ``<env>_curricula.png`` and, where PrefVeC logged its replay composition, ``<env>_replay.png``;
+    return them.
 
     ``experiment_dirs`` is one experiment folder or several reported as one (then ``out_dir`` is needed).
     """
@@ -310,8 +338,9 @@ def write_report(experiment_dirs: str | Path | list[str | Path], out_dir: str | 
             text += markdown_table(replay, ("algorithm", "task", "seeds", "replayed collision share"))
         (out / f"{env}.md").write_text(text)
         env_table.to_csv(out / f"{env}.csv", index=False)
+        rounds_table(trials, env).to_csv(out / f"{env}_rounds.csv", index=False)
         plot_comparison(trials, env, out / f"{env}_comparison.png")
-        written += [out / f"{env}.md", out / f"{env}.csv", out / f"{env}_comparison.png"]
+        written += [out / f"{env}.md", out / f"{env}.csv", out / f"{env}_rounds.csv", out / f"{env}_comparison.png"]
         if plot_curricula(trials, env, out / f"{env}_curricula.png"):
             written.append(out / f"{env}_curricula.png")
         if plot_replay_share(replay, env, out / f"{env}_replay.png"):
