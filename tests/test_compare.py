@@ -3,6 +3,7 @@
 import csv
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -122,7 +123,10 @@ RUN_ON_ONE_CPU = textwrap.dedent("""
                              storage=sys.argv[1], eval_episodes=2, resume=sys.argv[3] == "resume",
                              progress_interval_s=1,
                              prefvec_training={"num_steps_sampled_before_learning_starts": 10**9})
-    print("UNFINISHED", json.dumps(outcome.unfinished))
+    # Ray echoes the trials' output from a thread of its own until it shuts down; under load its
+    # last lines (a trial worker's exit) came between print()'s separate writes and split the line.
+    ray.shutdown()
+    sys.stdout.write("UNFINISHED " + json.dumps(outcome.unfinished) + "\\n")
 """)
 
 
@@ -133,8 +137,8 @@ def run_comparison_process(storage: Path, episodes: int, mode: str) -> subproces
 
 
 def unfinished_trials(output: str) -> list[str]:
-    (line,) = [line for line in output.splitlines() if line.startswith("UNFINISHED ")]
-    return json.loads(line.removeprefix("UNFINISHED "))
+    (listed,) = re.findall(r"UNFINISHED (\[.*?\])", output)
+    return json.loads(listed)
 
 
 @pytest.mark.integration
