@@ -236,7 +236,7 @@ def test_a_switch_and_new_epsilons_without_an_update_still_reach_the_env_runners
 
 
 @pytest.mark.single_core
-def test_tune_tuner_and_tune_run_both_train_prefvec(two_cpu_ray, tmp_path):
+def test_tune_tuner_trains_prefvec_from_its_config_object(two_cpu_ray, tmp_path):
     config = static_gridworld_config(budget=1000)
     results = tune.Tuner(
         PrefVeC,
@@ -245,11 +245,8 @@ def test_tune_tuner_and_tune_run_both_train_prefvec(two_cpu_ray, tmp_path):
     ).fit()
     assert not results.errors and results[0].metrics["training_iteration"] == 2
     assert results[0].metrics["curriculum"]["task"] == 0
-
-    analysis = tune.run(PrefVeC, config=config.to_dict(), stop={"training_iteration": 2},
-                        storage_path=str(tmp_path), verbose=0)
-    (trial,) = analysis.trials
-    assert trial.status == "TERMINATED" and trial.last_result["training_iteration"] == 2
+    # `tune.run(PrefVeC, config=<dict>)`, the other way users sweep, is the tuned ρ sweep's
+    # (tests/test_tuned_examples.py runs it).
 
 
 # Two remote env runners for one variant (each costs a worker start); the rest sample in the trial.
