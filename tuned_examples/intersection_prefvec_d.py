@@ -25,8 +25,8 @@ follows the new, more careful task's successor features, which favour waiting. A
 curriculum (5,000 per task) showed the same in its second and third tasks (w_collision -42.24 and
 -278.82), and with the authors' replay priority sum (curriculum(priority_combine="published")) as
 with ours. The authors' published code, run here on a 6,000-episode curriculum, fell the same way
-after its first switch. The earlier MLP 64-32 runs (3 seeds, 2,000 episodes, 2026-12-16) ended at 0.127 ± 0.025
-success and 0.347 ± 0.062 collisions. With unweighted PER (`prefvec_d_per`, MLP) the replayed
+after its first switch. The earlier MLP 64-32 runs (3 seeds, 2,000 episodes, 2026-12-16) ended at
+0.127 ± 0.025 success and 0.347 ± 0.062 collisions. With unweighted PER (`prefvec_d_per`, MLP) the replayed
 collision share falls task by task to 0.014, with wPER it stays at 0.050-0.068.
 The paper's 90,000 episodes would take about 3.2-4.0 h of sampling with 2 env runners
 plus ~0.8 h of PrefVeC learning on this 2-core machine (docs/cluster.md).
