@@ -20,12 +20,13 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from ray.rllib.algorithms.dqn import DQN, DQNConfig
+from ray.rllib.algorithms.dqn import DQNConfig
 from ray.rllib.algorithms.ppo import PPOConfig
 from ray.rllib.algorithms.sac import SACConfig
 from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
+from baselines.columnar_replay import ColumnarReplayDQN, ColumnarReplaySAC
 from rllib_prefvec.harness.registry import check_baseline_preset
 
 # The paper's network for every algorithm: MLP 64-32, then a linear layer to the outputs.
@@ -76,7 +77,7 @@ RLLIB_24_SAC_UPDATES_PER_ENV_STEP = 1.0
 
 
 def paper_replay_buffer() -> dict:
-    """RLlib's prioritized episode replay with PrefVeC's capacity, α and β."""
+    """RLlib's prioritized episode replay with PrefVeC's capacity, α and β (columnar: ``columnar_replay``)."""
     return {"type": "PrioritizedEpisodeReplayBuffer", "capacity": PAPER_REPLAY_CAPACITY,
             "alpha": PAPER_PER_ALPHA, "beta": PAPER_PER_BETA}
 
@@ -104,30 +105,6 @@ def target_update_env_steps(updates: int, updates_per_env_step: float) -> int:
     return max(1, round(updates / updates_per_env_step))
 
 
-class DQNWithReplayInCheckpoints(DQN):
-    """RLlib's DQN whose checkpoints also hold its replay buffer.
-
-    RLlib's new-stack ``Algorithm.get_state`` leaves the buffer out (``store_buffer_in_checkpoints``
-    only reaches the old stack), so a resumed DQN trial would start over from an empty buffer and
-    a comparison stopped and resumed would no longer be the run it was; PrefVeC's checkpoints hold
-    theirs too.
-    """
-
-    def get_state(self, *args, **kwargs):
-        state = super().get_state(*args, **kwargs)
-        if self.local_replay_buffer is not None:
-            state[REPLAY_BUFFER_STATE] = self.local_replay_buffer.get_state()
-        return state
-
-    def set_state(self, state) -> None:
-        super().set_state(state)
-        if REPLAY_BUFFER_STATE in state and self.local_replay_buffer is not None:
-            self.local_replay_buffer.set_state(state[REPLAY_BUFFER_STATE])
-
-
-REPLAY_BUFFER_STATE = "dqn_replay_buffer"
-
-
 def dqn_config(settings) -> DQNConfig:
     """RLlib DQN (double Q, no dueling head, prioritized replay) with the paper's settings.
 
@@ -136,7 +113,7 @@ def dqn_config(settings) -> DQNConfig:
     """
     updates_per_env_step = paper_updates_per_env_step(settings.env.max_episode_steps)
     config = (
-        DQNConfig(algo_class=DQNWithReplayInCheckpoints)
+        DQNConfig(algo_class=ColumnarReplayDQN)
         .training(
             lr=PAPER_LR,
             gamma=PAPER_GAMMA,
@@ -208,7 +185,7 @@ def sac_config(settings) -> SACConfig:
     """
     if check_baseline_preset(settings.baselines) == "paper":
         return (
-            SACConfig()
+            SACConfig(algo_class=ColumnarReplaySAC)
             .training(
                 **_per_learner(RLLIB_24_SAC_TRAINING, settings),
                 target_entropy=sac_target_entropy(settings.env.num_actions, RLLIB_24_SAC_TARGET_ENTROPY_SCALE),
@@ -223,7 +200,7 @@ def sac_config(settings) -> SACConfig:
             .rl_module(model_config=RLLIB_24_SAC_MODEL)
         )
     return (
-        SACConfig()
+        SACConfig(algo_class=ColumnarReplaySAC)
         .training(
             actor_lr=PAPER_LR,
             critic_lr=PAPER_LR,

@@ -80,6 +80,7 @@ def assert_columns_hold_each_transition(buffer):
         assert np.array_equal(columns[Columns.OBS][row], episode.get_observations(ts))
         assert np.array_equal(columns[Columns.NEXT_OBS][row], episode.get_observations(ts + 1))
         assert columns[Columns.ACTIONS][row] == episode.get_actions(ts)
+        assert columns[Columns.REWARDS][row] == np.float32(episode.get_rewards(ts))
         assert np.array_equal(columns[PHI][row], episode.get_infos(ts + 1)["phi"])  # the step out of s_t
         assert columns[Columns.TERMINATEDS][row] == (last and episode.is_terminated)
         assert columns[Columns.TRUNCATEDS][row] == (last and episode.is_truncated)
@@ -152,6 +153,7 @@ def test_the_columnar_sampler_draws_exactly_what_rllibs_sample_and_connectors_gi
     np.testing.assert_array_equal(columns[Columns.NEXT_OBS], flat(batch[Columns.NEXT_OBS]))
     np.testing.assert_array_equal(columns[PHI], flat(batch[PHI]))
     np.testing.assert_array_equal(columns[Columns.ACTIONS], [e.get_actions(0) for e in sampled])
+    np.testing.assert_array_equal(columns[Columns.REWARDS], np.float32([e.get_rewards(0) for e in sampled]))
     np.testing.assert_array_equal(columns[Columns.TERMINATEDS], [e.is_terminated for e in sampled])
     np.testing.assert_array_equal(columns[Columns.TRUNCATEDS], [e.is_truncated for e in sampled])
     np.testing.assert_allclose(columns[WEIGHTS], [e.get_extra_model_outputs("weights", 0) for e in sampled], rtol=1e-6)

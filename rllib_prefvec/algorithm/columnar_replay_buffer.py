@@ -4,7 +4,7 @@ Storage of episodes, max-priority insertion and eviction are RLlib's. What diffe
 - the sum/min segment trees keep their nodes in numpy (``array_segment_tree``), and
   ``update_priorities`` is RLlib's rule as one batched update, in float64;
 - ``add`` also writes each new transition once into preallocated columns (obs, next obs, action,
-  phi, terminated, truncated; one row per tree index), and ``sample_transitions`` draws a whole
+  reward, phi, terminated, truncated; one row per tree index), and ``sample_transitions`` draws a whole
   batch by priority and returns those rows with their importance weights. RLlib's ``sample()``
   builds one ``SingleAgentEpisode`` per drawn transition for the learner connector instead;
 - ``add(..., owned=True)``, for chunks straight from an env runner in this process, keeps the
@@ -34,6 +34,7 @@ COLUMN_DTYPES = {
     Columns.OBS: np.float32,
     Columns.NEXT_OBS: np.float32,
     Columns.ACTIONS: np.int64,
+    Columns.REWARDS: np.float32,
     PHI: np.float32,
     Columns.TERMINATEDS: bool,
     Columns.TRUNCATEDS: bool,
@@ -142,6 +143,7 @@ class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
             values[Columns.OBS].append(observations[:-1])
             values[Columns.NEXT_OBS].append(observations[1:])
             values[Columns.ACTIONS].append(np.asarray(episode.get_actions(slice(first, end))))
+            values[Columns.REWARDS].append(np.asarray(episode.get_rewards(slice(first, end))))
             values[PHI].append([info["phi"] for info in episode.get_infos(slice(first + 1, end + 1))])
             ends_episode = np.arange(first, end) + 1 == len(episode)
             values[Columns.TERMINATEDS].append(ends_episode & episode.is_terminated)
@@ -182,7 +184,7 @@ class ColumnarPrioritizedEpisodeReplayBuffer(PrioritizedEpisodeReplayBuffer):
     def sample_transitions(self, num_items: int, beta: float = 0.0, normalize_per: int | None = None) -> Dict[str, np.ndarray]:
         """Draw ``num_items`` transitions by priority; returns a dict of columns of length ``num_items``.
 
-        Columns: ``obs``, ``new_obs``, ``actions``, ``phi`` (from the info of the step out of s_t),
+        Columns: ``obs``, ``new_obs``, ``actions``, ``rewards``, ``phi`` (from the info of the step out of s_t),
         ``terminateds``, ``truncateds`` and ``weights``: importance weights ``(N·P(i))^-β`` divided by
         the largest possible one (the lowest-priority transition's, RLlib's and Schaul et al.'s rule),
         or, with ``normalize_per=B``, by the largest in each consecutive minibatch of B (the

@@ -1,0 +1,147 @@
+"""RLlib's DQN and SAC with their replay batches drawn as columns, and their buffers in checkpoints.
+
+Both are RLlib's algorithms, learners, losses and RLModules unchanged. Two things differ:
+
+- **Where a train batch comes from.** RLlib's new-stack ``PrioritizedEpisodeReplayBuffer.sample``
+  builds one ``SingleAgentEpisode`` per drawn transition and the learner connector turns those
+  back into columns: measured on GridWorld with SAC's 256-transition batches, about 70 % of a
+  training step, several times the gradient update itself (``docs/performance.md``, "Baselines").
+  Here a config's RLlib ``PrioritizedEpisodeReplayBuffer`` becomes PrefVeC's
+  ``ColumnarPrioritizedEpisodeReplayBuffer`` (RLlib's buffer, with each transition also kept as a
+  row), and a train batch is drawn as rows: the same priority
+  rule, α, β and importance weights, handed to the learner as a ``MultiAgentBatch`` with exactly
+  the columns RLlib's connector would have built for 1-step returns (``obs``, ``new_obs``,
+  ``actions``, ``rewards``, ``terminateds``, ``truncateds``, ``n_step``, ``weights``).
+  With ``n_step > 1``, a stateful module or several learners it falls back to RLlib's own path.
+- **Checkpoints hold the replay buffer.** RLlib's new-stack ``Algorithm.get_state`` leaves it out
+  (``store_buffer_in_checkpoints`` only reaches the old stack), so a resumed trial would start
+  over from an empty buffer and a comparison stopped and resumed would not be the run it was.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+
+import numpy as np
+from ray.rllib.algorithms.dqn import DQN
+from ray.rllib.algorithms.dqn.dqn import calculate_rr_weights
+from ray.rllib.algorithms.sac import SAC
+from ray.rllib.core import DEFAULT_MODULE_ID
+from ray.rllib.core.columns import Columns
+from ray.rllib.execution.rollout_ops import synchronous_parallel_sample
+from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
+from ray.rllib.utils.metrics import (
+    ALL_MODULES,
+    ENV_RUNNER_RESULTS,
+    ENV_RUNNER_SAMPLING_TIMER,
+    LEARNER_RESULTS,
+    LEARNER_UPDATE_TIMER,
+    NUM_ENV_STEPS_SAMPLED_LIFETIME,
+    REPLAY_BUFFER_ADD_DATA_TIMER,
+    REPLAY_BUFFER_SAMPLE_TIMER,
+    REPLAY_BUFFER_UPDATE_PRIOS_TIMER,
+    SYNCH_WORKER_WEIGHTS_TIMER,
+    TD_ERROR_KEY,
+    TIMERS,
+)
+from ray.rllib.utils.from_config import from_config
+from ray.rllib.utils.replay_buffers import ReplayBuffer
+from ray.rllib.utils.replay_buffers.utils import update_priorities_in_episode_replay_buffer
+
+from rllib_prefvec.algorithm.columnar_replay_buffer import WEIGHTS, ColumnarPrioritizedEpisodeReplayBuffer
+from rllib_prefvec.constants import PHI
+
+REPLAY_BUFFER_STATE = "dqn_replay_buffer"
+# The learner's batch: the buffer's rows without what only PrefVeC reads.
+_NOT_FOR_THE_LEARNER = (PHI,)
+
+
+class ColumnarReplayTraining:
+    """RLlib's DQN ``training_step`` (which SAC inherits), with columnar train batches; see the module."""
+
+    def _create_local_replay_buffer_if_necessary(self, config):
+        """RLlib's buffer, but RLlib's ``PrioritizedEpisodeReplayBuffer`` becomes its columnar subclass.
+
+        Swapped here rather than named in the config: SAC's config accepts only RLlib's buffer names.
+        """
+        replay = config.get("replay_buffer_config") or {}
+        if replay.get("type") != "PrioritizedEpisodeReplayBuffer" or replay.get("no_local_replay_buffer"):
+            return super()._create_local_replay_buffer_if_necessary(config)
+        return from_config(ReplayBuffer, {**replay, "type": ColumnarPrioritizedEpisodeReplayBuffer,
+                                          "metrics_num_episodes_for_smoothing": self.config.metrics_num_episodes_for_smoothing})
+
+    def _uses_columnar_batches(self) -> bool:
+        config = self.config
+        return (isinstance(self.local_replay_buffer, ColumnarPrioritizedEpisodeReplayBuffer)
+                and config.n_step == 1 and not self._module_is_stateful and config.num_learners <= 1)
+
+    def _training_step_new_api_stack(self):
+        if not self._uses_columnar_batches():
+            return super()._training_step_new_api_stack()
+        config = self.config
+        # RLlib's schedule: `store_weight` sampling rounds, then `sample_and_train_weight` updates.
+        store_weight, sample_and_train_weight = calculate_rr_weights(config)
+        for _ in range(store_weight):
+            with self.metrics.log_time((TIMERS, ENV_RUNNER_SAMPLING_TIMER)):
+                episodes, env_runner_results = synchronous_parallel_sample(
+                    worker_set=self.env_runner_group, concat=True, sample_timeout_s=config.sample_timeout_s,
+                    _uses_new_env_runners=True, _return_metrics=True,
+                )
+            self.metrics.aggregate(env_runner_results, key=ENV_RUNNER_RESULTS)
+            with self.metrics.log_time((TIMERS, REPLAY_BUFFER_ADD_DATA_TIMER)):
+                self.local_replay_buffer.add(episodes, owned=not self.env_runner_group.num_remote_env_runners())
+
+        env_steps = self.metrics.peek((ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME), default=0)
+        if env_steps < config.num_steps_sampled_before_learning_starts:
+            return
+        for _ in range(sample_and_train_weight):
+            with self.metrics.log_time((TIMERS, REPLAY_BUFFER_SAMPLE_TIMER)):
+                batch = self._columnar_train_batch(env_steps)
+            with self.metrics.log_time((TIMERS, LEARNER_UPDATE_TIMER)):
+                learner_results = self.learner_group.update(
+                    batch=batch, timesteps={NUM_ENV_STEPS_SAMPLED_LIFETIME: env_steps})
+                # The TD errors go to the buffer, not to the logs (as in RLlib's step).
+                td_errors = defaultdict(list)
+                for result in learner_results:
+                    for module_id, module_results in result.items():
+                        if TD_ERROR_KEY in module_results:
+                            td_errors[module_id].extend(np.asarray(module_results.pop(TD_ERROR_KEY).peek()))
+                td_errors = {module_id: {TD_ERROR_KEY: np.concatenate([np.ravel(v) for v in values])}
+                             for module_id, values in td_errors.items()}
+                self.metrics.aggregate(learner_results, key=LEARNER_RESULTS)
+            with self.metrics.log_time((TIMERS, REPLAY_BUFFER_UPDATE_PRIOS_TIMER)):
+                update_priorities_in_episode_replay_buffer(replay_buffer=self.local_replay_buffer, td_errors=td_errors)
+        with self.metrics.log_time((TIMERS, SYNCH_WORKER_WEIGHTS_TIMER)):
+            self.env_runner_group.sync_weights(
+                from_worker_or_learner_group=self.learner_group,
+                policies=set(learner_results[0].keys()) - {ALL_MODULES}, global_vars=None, inference_only=True,
+            )
+
+    def _columnar_train_batch(self, env_steps: int) -> MultiAgentBatch:
+        """One train batch drawn by priority, as the columns RLlib's learner connector builds."""
+        num_items = self.config.total_train_batch_size
+        beta = self.config.replay_buffer_config.get("beta")
+        columns = self.local_replay_buffer.sample_transitions(num_items=num_items, beta=0.0 if beta is None else beta)
+        batch = {name: column for name, column in columns.items() if name not in _NOT_FOR_THE_LEARNER}
+        batch["n_step"] = np.ones(num_items, dtype=np.int64)
+        batch[WEIGHTS] = columns[WEIGHTS]
+        return MultiAgentBatch({DEFAULT_MODULE_ID: SampleBatch(batch)}, env_steps=num_items)
+
+    def get_state(self, *args, **kwargs):
+        state = super().get_state(*args, **kwargs)
+        if self.local_replay_buffer is not None:
+            state[REPLAY_BUFFER_STATE] = self.local_replay_buffer.get_state()
+        return state
+
+    def set_state(self, state) -> None:
+        super().set_state(state)
+        if REPLAY_BUFFER_STATE in state and self.local_replay_buffer is not None:
+            self.local_replay_buffer.set_state(state[REPLAY_BUFFER_STATE])
+
+
+class ColumnarReplayDQN(ColumnarReplayTraining, DQN):
+    """RLlib's DQN with columnar train batches and its replay buffer in checkpoints."""
+
+
+class ColumnarReplaySAC(ColumnarReplayTraining, SAC):
+    """RLlib's SAC with columnar train batches and its replay buffer in checkpoints."""

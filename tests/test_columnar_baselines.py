@@ -1,0 +1,103 @@
+"""RLlib DQN and SAC with columnar train batches: the batch their own learner connectors would build."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from ray.rllib.algorithms.dqn import DQNConfig
+from ray.rllib.algorithms.sac import SACConfig
+from ray.rllib.core import DEFAULT_MODULE_ID
+from ray.rllib.core.columns import Columns
+
+from baselines.columnar_replay import ColumnarReplayDQN, ColumnarReplaySAC
+from baselines.rllib_baselines import dqn_config, sac_config
+from rllib_prefvec.algorithm.columnar_replay_buffer import ColumnarPrioritizedEpisodeReplayBuffer
+from rllib_prefvec.harness.registry import ENVS
+from rllib_prefvec.harness.training import TrialSettings
+from tests.chain_env import CHAIN_ID
+from tests.episodes import random_chain_episodes
+
+
+def filled_buffer(seed: int) -> ColumnarPrioritizedEpisodeReplayBuffer:
+    buffer = ColumnarPrioritizedEpisodeReplayBuffer(capacity=1000, alpha=0.6)
+    buffer.add(list(random_chain_episodes(n=30, seed=3).episodes))
+    buffer.rng = np.random.default_rng(0)
+    buffer.sample_transitions(num_items=50)
+    buffer.update_priorities(np.linspace(0.01, 5.0, 50))  # uneven priorities, so uneven IS weights
+    buffer.rng = np.random.default_rng(seed)
+    return buffer
+
+
+@pytest.mark.parametrize("config_class, algo_class", [(DQNConfig, ColumnarReplayDQN), (SACConfig, ColumnarReplaySAC)])
+def test_a_columnar_batch_is_what_rllibs_learner_connector_builds_from_the_same_draws(config_class, algo_class):
+    config = (config_class(algo_class=algo_class).environment(CHAIN_ID)
+              .training(train_batch_size_per_learner=200, n_step=1,
+                        replay_buffer_config={"type": "PrioritizedEpisodeReplayBuffer", "capacity": 1000, "beta": 0.4}))
+    env = gym.make(CHAIN_ID)
+    learner = config.build_learner(env=env)
+    episode_path, columnar = filled_buffer(seed=5), filled_buffer(seed=5)  # both draw the same numbers
+    episodes = episode_path.sample(num_items=200, n_step=1, gamma=config.gamma, beta=0.4, sample_episodes=True)
+    expected = learner._learner_connector(rl_module=learner.module, batch={}, episodes=episodes,
+                                          shared_data={}, metrics=learner.metrics)[DEFAULT_MODULE_ID]
+
+    class Stub:  # the algorithm's state that `_columnar_train_batch` reads
+        local_replay_buffer = columnar
+
+    Stub.config = config
+    batch = algo_class._columnar_train_batch(Stub(), env_steps=1000).policy_batches[DEFAULT_MODULE_ID]
+
+    assert columnar._last_sampled_indices == episode_path._last_sampled_indices
+    read_by_the_loss = {Columns.OBS, Columns.NEXT_OBS, Columns.ACTIONS, Columns.REWARDS, Columns.TERMINATEDS,
+                        "n_step", "weights"}
+    assert read_by_the_loss <= set(expected) and read_by_the_loss <= set(batch)
+    for name in read_by_the_loss | {Columns.TRUNCATEDS}:
+        np.testing.assert_allclose(np.asarray(batch[name], dtype=np.float64),
+                                   np.asarray(expected[name], dtype=np.float64).reshape(len(batch[name]), -1).squeeze(-1)
+                                   if np.ndim(batch[name]) == 1 else np.asarray(expected[name], dtype=np.float64),
+                                   rtol=1e-6, err_msg=name)
+    assert np.asarray(batch[Columns.TERMINATEDS]).any() and len(set(np.asarray(batch["weights"]).tolist())) > 1
+    assert len(set(np.asarray(batch[Columns.REWARDS]).tolist())) > 1
+    env.close()
+
+
+@pytest.mark.parametrize("baselines", ["matched", "paper"])
+def test_dqn_and_sac_in_both_presets_are_the_columnar_algorithms(baselines):
+    settings = TrialSettings(env=ENVS["gridworld"], episodes=10, baselines=baselines)
+    for config, algo_class in ((dqn_config(settings), ColumnarReplayDQN), (sac_config(settings), ColumnarReplaySAC)):
+        assert config.algo_class is algo_class
+
+
+@pytest.mark.integration
+@pytest.mark.single_core
+@pytest.mark.parametrize("config_class, algo_class", [(DQNConfig, ColumnarReplayDQN), (SACConfig, ColumnarReplaySAC)])
+def test_training_learns_from_columnar_batches_and_a_checkpoint_restores_the_buffer(config_class, algo_class,
+                                                                                     two_cpu_ray):
+    import torch
+
+    config = (config_class(algo_class=algo_class).environment(CHAIN_ID)
+              .env_runners(num_env_runners=0, rollout_fragment_length=8)
+              .training(train_batch_size_per_learner=32, num_steps_sampled_before_learning_starts=64, n_step=1,
+                        replay_buffer_config={"type": "PrioritizedEpisodeReplayBuffer", "capacity": 1000})
+              .reporting(min_sample_timesteps_per_iteration=64).debugging(seed=0))
+    algo = config.build_algo()
+    restored = config.build_algo()
+    try:
+        before = [p.detach().clone() for p in algo.learner_group._learner.module[DEFAULT_MODULE_ID].parameters()]
+        calls = []
+        original = algo._columnar_train_batch
+        algo._columnar_train_batch = lambda env_steps: calls.append(env_steps) or original(env_steps)
+        for _ in range(4):
+            algo.train()
+        after = list(algo.learner_group._learner.module[DEFAULT_MODULE_ID].parameters())
+        assert calls and any(not torch.equal(b, a) for b, a in zip(before, after))
+        buffer = algo.local_replay_buffer
+        assert type(buffer) is ColumnarPrioritizedEpisodeReplayBuffer and buffer._alpha == 0.6  # RLlib's default α
+        restored.set_state(algo.get_state())
+        copy = restored.local_replay_buffer
+        assert copy.get_num_timesteps() == buffer.get_num_timesteps() > 64
+        used = sorted(buffer._tree_idx_to_sample_idx)
+        np.testing.assert_array_equal(copy._sum_segment.value[np.array(used) + copy._sum_segment.capacity],
+                                      buffer._sum_segment.value[np.array(used) + buffer._sum_segment.capacity])
+        assert len(set(buffer._sum_segment.value[np.array(used) + buffer._sum_segment.capacity].tolist())) > 1
+    finally:
+        algo.stop()
+        restored.stop()
