@@ -33,7 +33,7 @@ def main() -> None:
     torch.set_num_threads(1)
     ray.init(num_cpus=2, include_dashboard=False)
     settings = TrialSettings(env=get_env("gridworld"), episodes=20_000, seed=args.seed)
-    algo = build_algorithm_config("prefvec_d", settings).training(**parse_settings(args.set)).build_algo()
+    algo = build_algorithm_config("prefvec_d", settings).training(**parse_settings(args.set, "--set")).build_algo()
     try:
         started, times = time.monotonic(), []
         for _ in range(args.iterations):
