@@ -48,7 +48,7 @@ from ray.rllib.utils.from_config import from_config
 from ray.rllib.utils.replay_buffers import ReplayBuffer
 from ray.rllib.utils.replay_buffers.utils import update_priorities_in_episode_replay_buffer
 
-from rllib_prefvec.algorithm.columnar_replay_buffer import WEIGHTS, ColumnarPrioritizedEpisodeReplayBuffer
+from rllib_prefvec.algorithm.columnar_replay_buffer import ColumnarPrioritizedEpisodeReplayBuffer
 from rllib_prefvec.constants import PHI
 
 REPLAY_BUFFER_STATE = "dqn_replay_buffer"
@@ -124,7 +124,6 @@ class ColumnarReplayTraining:
         columns = self.local_replay_buffer.sample_transitions(num_items=num_items, beta=0.0 if beta is None else beta)
         batch = {name: column for name, column in columns.items() if name not in _NOT_FOR_THE_LEARNER}
         batch["n_step"] = np.ones(num_items, dtype=np.int64)
-        batch[WEIGHTS] = columns[WEIGHTS]
         return MultiAgentBatch({DEFAULT_MODULE_ID: SampleBatch(batch)}, env_steps=num_items)
 
     def get_state(self, *args, **kwargs):
