@@ -96,7 +96,7 @@ class ColumnarReplayTraining:
             return
         for _ in range(sample_and_train_weight):
             with self.metrics.log_time((TIMERS, REPLAY_BUFFER_SAMPLE_TIMER)):
-                batch = self._columnar_train_batch(env_steps)
+                batch = self._columnar_train_batch()
             with self.metrics.log_time((TIMERS, LEARNER_UPDATE_TIMER)):
                 learner_results = self.learner_group.update(
                     batch=batch, timesteps={NUM_ENV_STEPS_SAMPLED_LIFETIME: env_steps})
@@ -117,7 +117,7 @@ class ColumnarReplayTraining:
                 policies=set(learner_results[0].keys()) - {ALL_MODULES}, global_vars=None, inference_only=True,
             )
 
-    def _columnar_train_batch(self, env_steps: int) -> MultiAgentBatch:
+    def _columnar_train_batch(self) -> MultiAgentBatch:
         """One train batch drawn by priority, as the columns RLlib's learner connector builds."""
         num_items = self.config.total_train_batch_size
         beta = self.config.replay_buffer_config.get("beta")

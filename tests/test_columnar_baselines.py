@@ -43,7 +43,7 @@ def test_a_columnar_batch_is_what_rllibs_learner_connector_builds_from_the_same_
         local_replay_buffer = columnar
 
     Stub.config = config
-    batch = algo_class._columnar_train_batch(Stub(), env_steps=1000).policy_batches[DEFAULT_MODULE_ID]
+    batch = algo_class._columnar_train_batch(Stub()).policy_batches[DEFAULT_MODULE_ID]
 
     assert columnar._last_sampled_indices == episode_path._last_sampled_indices
     read_by_the_loss = {Columns.OBS, Columns.NEXT_OBS, Columns.ACTIONS, Columns.REWARDS, Columns.TERMINATEDS,
@@ -84,7 +84,7 @@ def test_training_learns_from_columnar_batches_and_a_checkpoint_restores_the_buf
         before = [p.detach().clone() for p in algo.learner_group._learner.module[DEFAULT_MODULE_ID].parameters()]
         calls = []
         original = algo._columnar_train_batch
-        algo._columnar_train_batch = lambda env_steps: calls.append(env_steps) or original(env_steps)
+        algo._columnar_train_batch = lambda: calls.append(1) or original()
         for _ in range(4):
             algo.train()
         after = list(algo.learner_group._learner.module[DEFAULT_MODULE_ID].parameters())
