@@ -155,3 +155,24 @@ def test_several_experiments_are_reported_as_one_and_a_trial_in_two_is_refused(t
     write_trial(other, "prefvec_d", 2, [100], [0.0], [0.0], env_options={"target_preference": [-100.0, 1.0]})
     assert main(["report", str(first), str(other), "--out", str(out)]) == EXIT_BAD_INPUT
     assert "prefvec_d on gridworld ran with other env_options in" in capsys.readouterr().err
+
+
+def test_a_trial_short_of_its_budget_is_left_out_while_other_seeds_have_finished(tmp_path):
+    # dqn seed 2 stopped at 150 of its 300 episodes: the row is seeds 0 and 1 alone, and says so;
+    # ppo has no finished seed, so its row is its unfinished one, labelled.
+    folder = tmp_path / "compare_gridworld_x"
+    write_trial(folder, "dqn", 0, [100, 300], [0.0, 0.4], [0.0, 0.0], episodes=300)
+    write_trial(folder, "dqn", 1, [100, 300], [0.0, 0.2], [0.5, 0.0], episodes=300)
+    write_trial(folder, "dqn", 2, [100, 150], [0.0, 1.0], [0.0, 0.0], episodes=300)
+    write_trial(folder, "ppo", 0, [100], [0.5], [0.0], episodes=300)
+    written = write_report(folder)
+    table = pd.read_csv(folder / "report" / "gridworld.csv").set_index("algorithm")
+    assert table.loc["dqn", "seeds"] == 2
+    assert table.loc["dqn", "final eval success"] == "0.300 ± 0.100"  # not 0.533: seed 2's 1.0 at 150 is out
+    assert table.loc["ppo, unfinished", "seeds"] == 1
+    assert "dqn seed 2 (at 150 episodes)" in (folder / "report" / "gridworld.md").read_text()
+    rounds = pd.read_csv(folder / "report" / "gridworld_rounds.csv")
+    assert len(rounds) == 7  # the rounds file keeps every trial, with whether it finished
+    finished = rounds.groupby(["algorithm", "seed"])["finished"].all().to_dict()
+    assert finished == {("dqn", 0): True, ("dqn", 1): True, ("dqn", 2): False, ("ppo", 0): False}
+    assert folder / "report" / "gridworld_comparison.png" in written

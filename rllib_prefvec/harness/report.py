@@ -1,12 +1,15 @@
 """``prefvec report``: a comparison experiment's table (markdown, CSV) and Fig. 2-style plots.
 
-Works on a finished or a partial experiment: every trial folder with a ``progress.csv`` counts.
+Works on a finished or a partial experiment: every trial folder with a ``progress.csv`` counts. A
+trial short of its episode budget is left out of its algorithm's row and curves while other seeds
+of it have finished (the report names it); an algorithm none of whose seeds has finished gets a row
+over the unfinished ones, marked as such.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +38,8 @@ class Trial:
     progress: pd.DataFrame
     rounds: pd.DataFrame
     settings: dict = field(default_factory=dict)  # the params of SAME_SETTINGS the trial was started with
+    episodes_reached: int = 0
+    finished: bool = True  # reached its budget (or OmniSafe ended it on its step budget); True if unknown
 
 
 def load_trials(experiment_dir: str | Path) -> list[Trial]:
@@ -55,8 +60,12 @@ def load_trials(experiment_dir: str | Path) -> list[Trial]:
         algo = algorithm_label(params["algo"], params.get("baselines", "matched"))
         settings = {key: params.get(key) for key in SAME_SETTINGS}
         settings["stop_at_episodes"] = recorded_stop_at(experiment_dir) or settings["stop_at_episodes"]
+        reached = int(progress["episodes_total"].iloc[-1]) if "episodes_total" in progress else 0
+        target = settings["stop_at_episodes"] or params.get("episodes")
+        ended_by_omnisafe = bool(progress["omnisafe/finished"].iloc[-1]) if "omnisafe/finished" in progress else False
+        finished = target is None or reached >= int(target) or ended_by_omnisafe
         trials.append(Trial(params["env"], algo, int(params["seed"]), progress, evaluation_rounds(progress),
-                            settings))
+                            settings, reached, finished))
     if not trials:
         raise ValueError(f"{experiment_dir} holds no comparison trials with results "
                          "(expected the folder `prefvec compare` printed)")
@@ -100,7 +109,7 @@ def summary_table(trials: list[Trial]) -> pd.DataFrame:
 def rounds_table(trials: list[Trial], env: str) -> pd.DataFrame:
     """Every evaluation round of every trial on ``env``: the curves behind the summary, one row per round.
 
-    Columns: algorithm, seed, training episodes at the round, evaluation success and collisions,
+    Columns: algorithm, seed, whether the trial reached its budget, training episodes at the round, evaluation success and collisions,
     the training episodes' own rates at that iteration and, for PrefVeC, the task and its w.
     """
     rows = []
@@ -112,7 +121,8 @@ def rounds_table(trials: list[Trial], env: str) -> pd.DataFrame:
             at = progress[progress["eval/at_episodes"] >= 0].drop_duplicates("eval/at_episodes")
             weights = sorted(c for c in progress.columns if c.startswith("curriculum/w/"))
             for _, row in at.iterrows():
-                record = {"algorithm": algo, "seed": trial.seed, "training episodes": int(row["eval/at_episodes"]),
+                record = {"algorithm": algo, "seed": trial.seed, "finished": trial.finished,
+                          "training episodes": int(row["eval/at_episodes"]),
                           "eval success": float(row["eval/success_rate"]),
                           "eval collisions": float(row["eval/collision_rate"])}
                 for key, name in (("success_rate", "training success"), ("collision_rate", "training collisions")):
@@ -313,6 +323,31 @@ def load_experiments(experiment_dirs: list[str | Path]) -> list[Trial]:
     return trials
 
 
+def reported_trials(trials: list[Trial]) -> tuple[list[Trial], list[Trial]]:
+    """(the trials the table and plots average, the unfinished trials they leave out).
+
+    Per algorithm: its finished seeds if it has any (an unfinished seed would mix an earlier
+    episode count into "final"); else its unfinished seeds, relabelled "<algorithm>, unfinished".
+    """
+    kept, left_out = [], []
+    for group in _groups(trials).values():
+        done = [t for t in group if t.finished]
+        if done:
+            kept += done
+            left_out += [t for t in group if not t.finished]
+        else:
+            kept += [replace(t, algo=f"{t.algo}, unfinished") for t in group]
+    return kept, left_out
+
+
+def left_out_note(left_out: list[Trial]) -> str:
+    """One markdown line naming the unfinished trials a table leaves out, or ''."""
+    if not left_out:
+        return ""
+    names = ", ".join(f"{t.algo} seed {t.seed} (at {t.episodes_reached:,} episodes)" for t in left_out)
+    return f"\nLeft out, short of their episode budget while other seeds have finished: {names}.\n"
+
+
 def write_report(experiment_dirs: str | Path | list[str | Path], out_dir: str | Path | None = None) -> list[Path]:
     """Write ``<env>.md``, ``<env>.csv``, ``<env>_rounds.csv``, ``<env>_comparison.png``,
     ``<env>_curricula.png`` and, where PrefVeC logged its replay composition, ``<env>_replay.png``;
@@ -324,7 +359,8 @@ def write_report(experiment_dirs: str | Path | list[str | Path], out_dir: str | 
         experiment_dirs = [experiment_dirs]
     if out_dir is None and len(experiment_dirs) > 1:
         raise ValueError("several experiments are reported as one: say where with --out")
-    trials = load_experiments(experiment_dirs)
+    every_trial = load_experiments(experiment_dirs)
+    trials, left_out = reported_trials(every_trial)
     out = Path(out_dir) if out_dir is not None else Path(experiment_dirs[0]) / "report"
     out.mkdir(parents=True, exist_ok=True)
     table = summary_table(trials)
@@ -332,13 +368,13 @@ def write_report(experiment_dirs: str | Path | list[str | Path], out_dir: str | 
     for env in sorted(table["env"].unique()):
         env_table = table[table["env"] == env]
         replay = replay_share_table(trials, env)
-        text = f"## {env}\n\n" + markdown_table(env_table)
+        text = f"## {env}\n\n" + markdown_table(env_table) + left_out_note([t for t in left_out if t.env == env])
         if not replay.empty:
             text += "\n\n### Replayed collision transitions per task (paper Fig. 3)\n\n"
             text += markdown_table(replay, ("algorithm", "task", "seeds", "replayed collision share"))
         (out / f"{env}.md").write_text(text)
         env_table.to_csv(out / f"{env}.csv", index=False)
-        rounds_table(trials, env).to_csv(out / f"{env}_rounds.csv", index=False)
+        rounds_table(every_trial, env).to_csv(out / f"{env}_rounds.csv", index=False)
         plot_comparison(trials, env, out / f"{env}_comparison.png")
         written += [out / f"{env}.md", out / f"{env}.csv", out / f"{env}_rounds.csv", out / f"{env}_comparison.png"]
         if plot_curricula(trials, env, out / f"{env}_curricula.png"):
