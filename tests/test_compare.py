@@ -187,7 +187,7 @@ def test_a_resumed_prefvec_trial_continues_its_task_epsilon_buffer_and_evaluatio
     import numpy as np
     from ray.rllib.core import DEFAULT_MODULE_ID
 
-    from rllib_prefvec.harness.compare import restore_trial, save_trial
+    from rllib_prefvec.harness.checkpoints import restore_trial, save_trial
     from rllib_prefvec.harness.registry import get_env
     from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
 
@@ -236,8 +236,8 @@ def test_a_checkpoint_cut_off_mid_write_resumes_from_the_one_kept_before_it(two_
     import torch
     from ray.rllib.core import DEFAULT_MODULE_ID
 
-    from rllib_prefvec.harness.compare import (CHECKPOINTS_KEPT, checkpoint_is_complete, restore_newest_complete,
-                                               restore_trial, save_trial)
+    from rllib_prefvec.harness.checkpoints import (CHECKPOINTS_KEPT, checkpoint_is_complete, restore_newest_complete,
+                                                   restore_trial, save_trial)
     from rllib_prefvec.harness.registry import get_env
     from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
 
@@ -349,7 +349,8 @@ def result_rows(trial_dir: Path) -> list[dict]:
 @pytest.mark.single_core
 def test_resume_with_a_later_stop_at_continues_finished_trials_from_their_checkpoints(two_cpu_ray, tmp_path):
 
-    from rllib_prefvec.harness.compare import EPISODES_FILE, experiment_settings, run_comparison
+    from rllib_prefvec.harness.checkpoints import EPISODES_FILE
+    from rllib_prefvec.harness.compare import experiment_settings, run_comparison
     from rllib_prefvec.harness.report import load_trials
 
     # 3,000 episodes over 6 tasks: a switch every 500 episodes. No updates, so each run only samples

@@ -13,7 +13,6 @@ import os
 import re
 import tempfile
 import time
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -23,9 +22,10 @@ from ray import tune
 
 from rllib_prefvec.constants import REPLAY
 from rllib_prefvec.envs.time_limit import check_time_limit_mode
+from rllib_prefvec.harness.checkpoints import (CHECKPOINTS_KEPT, EPISODES_FILE, restore_newest_complete,
+                                               save_trial)
 from rllib_prefvec.harness.cluster import (check_cluster_address, cpus_per_env_runner, init_ray,
                                            sigterm_stops_like_ctrl_c)
-from rllib_prefvec.harness.metrics_callback import EpisodeOutcomeMetrics
 from rllib_prefvec.algorithm.variants import check_static_curriculum
 from rllib_prefvec.envs.user_envs import check_env_options
 from rllib_prefvec.harness.training import ProgressPrinter, TrialSettings, build_algorithm_config
@@ -36,10 +36,6 @@ from rllib_prefvec.harness.results import STOP_AT_FILE, last_episodes_total, rec
 COMMON_KEYS = ("episodes_total", "env_steps_total", "collision_rate", "success_rate", "episode_return_mean")
 EVAL_KEYS = ("collision_rate", "success_rate", "episode_return_mean", "num_episodes", "at_episodes")
 CHECKPOINT_INTERVAL_S = 120.0
-CHECKPOINTS_KEPT = 2
-OUTCOME_METRICS_FILE = "outcome_metrics.json"
-MANIFEST_FILE = "checkpoint_manifest.json"
-EPISODES_FILE = "episodes_total.json"
 EXPERIMENT_PREFIX = "compare_"
 
 
@@ -121,72 +117,6 @@ def _run_omnisafe_trial(config: dict[str, Any], trial_dir: str) -> None:
         env_config={"time_limit": config.get("time_limit", "terminal"), **(config.get("env_options") or {})},
         preset=config.get("baselines", "matched"), custom_cfgs=config.get("omnisafe_settings") or None,
         on_record=lambda record: tune.report(omnisafe_metrics(record)))
-
-
-def _outcome_metrics(algorithm) -> list[EpisodeOutcomeMetrics]:
-    callbacks = algorithm.callbacks if isinstance(algorithm.callbacks, list) else [algorithm.callbacks]
-    return [callback for callback in callbacks if isinstance(callback, EpisodeOutcomeMetrics)]
-
-
-def save_trial(algorithm, directory: str, episodes_total: int | None = None) -> None:
-    """The algorithm's checkpoint, the metrics callback's window and evaluation schedule, the
-    episodes trained so far, and last a manifest of every file's size, by which a restore tells a
-    whole checkpoint from a cut-off one."""
-    algorithm.save_to_path(directory)
-    states = [callback.get_state() for callback in _outcome_metrics(algorithm)]
-    Path(directory, OUTCOME_METRICS_FILE).write_text(json.dumps(states))
-    if episodes_total is not None:
-        Path(directory, EPISODES_FILE).write_text(json.dumps({"episodes_total": int(episodes_total)}))
-    files = {str(path.relative_to(directory)): path.stat().st_size
-             for path in sorted(Path(directory).rglob("*")) if path.is_file()}
-    Path(directory, MANIFEST_FILE).write_text(json.dumps(files))
-
-
-def checkpoint_is_complete(directory: str | Path) -> bool:
-    """Whether every file ``save_trial``'s manifest lists is in ``directory`` at its size.
-
-    A run killed while Tune copies a checkpoint into the trial folder leaves files missing or
-    short; RLlib would restore what it finds of such a folder without a word.
-    """
-    manifest = Path(directory, MANIFEST_FILE)
-    try:
-        files = json.loads(manifest.read_text())
-    except (OSError, ValueError):
-        return False
-    return all(Path(directory, name).is_file() and Path(directory, name).stat().st_size == size
-               for name, size in files.items())
-
-
-def restore_trial(algorithm, directory: str) -> None:
-    """Undo ``save_trial``: the algorithm's state and, if saved, the metrics callback's."""
-    algorithm.restore_from_path(directory)
-    saved = Path(directory, OUTCOME_METRICS_FILE)
-    if saved.exists():
-        for callback, state in zip(_outcome_metrics(algorithm), json.loads(saved.read_text())):
-            callback.set_state(state)
-
-
-def restore_newest_complete(algorithm, latest: str | Path) -> Path:
-    """Restore the newest complete checkpoint: ``latest`` (Tune's), else the one kept before it.
-
-    Tune keeps ``CHECKPOINTS_KEPT`` checkpoints per trial as ``checkpoint_<index>`` folders side by
-    side, so when the run was killed while writing ``latest`` the previous one is still there.
-    Raises RuntimeError when none is complete. Returns the folder restored.
-    """
-    latest = Path(latest)
-    siblings = sorted(latest.parent.glob("checkpoint_*"), reverse=True)
-    candidates = [latest, *[path for path in siblings if path != latest]]
-    if not any(Path(candidate, MANIFEST_FILE).exists() for candidate in candidates):
-        restore_trial(algorithm, str(latest))  # written before manifests existed: nothing to check
-        return latest
-    for candidate in candidates:
-        if checkpoint_is_complete(candidate):
-            if candidate != latest:
-                warnings.warn(f"checkpoint {latest} is incomplete (the run stopped while writing it); "
-                              f"resuming from {candidate}", stacklevel=2)
-            restore_trial(algorithm, str(candidate))
-            return candidate
-    raise RuntimeError(f"no complete checkpoint to resume from in {latest.parent}")
 
 
 def comparison_trainable(config: dict[str, Any], stop_at_episodes: int | None = None) -> None:
