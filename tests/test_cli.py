@@ -216,3 +216,17 @@ def test_env_options_the_env_does_not_take_are_one_line_errors_before_ray_starts
         err = capsys.readouterr().err
         assert message in err and err.count("\n") == 1, err
     assert ray_starts == []
+
+
+def test_rllib_settings_the_baselines_do_not_take_are_refused_before_ray_starts(tmp_path, capsys, ray_starts):
+    base = ["compare", "--env", "gridworld", "--episodes", "10", "--storage", str(tmp_path), "--baselines", "paper"]
+    for algos, setting, says in [
+        ("ppo", "lrr=1", "--rllib-set for ppo: PPOConfig.training() does not take these settings"),
+        ("dqn,sac", "model_config.fcnet_hidens=[64]", "--rllib-set for dqn: the model config has no "
+                                                      "model_config.fcnet_hidens"),
+        ("prefvec_d,cpo", "lr=0.001", "--rllib-set applies to RLlib's baselines (dqn, ppo, sac)"),
+    ]:
+        assert run_cli([*base, "--algos", algos, "--rllib-set", setting]) == EXIT_BAD_INPUT
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and says in err, err
+    assert ray_starts == []

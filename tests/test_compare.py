@@ -61,10 +61,12 @@ def progress_rows(trial_dir: Path) -> list[dict]:
 
 @pytest.mark.integration
 def test_rllib_prefvec_and_omnisafe_trials_run_in_one_experiment_with_the_common_keys(tmp_path, capsys):
-    # --set / --curriculum reach the PrefVeC trial alone (DQN has no psi_network to take).
+    # --set / --curriculum reach the PrefVeC trial alone (DQN has no psi_network to take), --rllib-set
+    # the RLlib baseline alone (test_rllib_settings_reach_the_rllib_baselines_alone).
     code = main(["compare", "--env", "gridworld", "--algos", "prefvec_d,dqn,cpo", "--seeds", "1", "--episodes", "40",
                  "--eval-episodes", "4", "--storage", str(tmp_path), "--set", "psi_network=shared",
-                 "--curriculum", "max_tasks=2", "--omnisafe-set", "algo_cfgs.update_iters=2"])
+                 "--curriculum", "max_tasks=2", "--omnisafe-set", "algo_cfgs.update_iters=2",
+                 "--rllib-set", "lr=0.0005"])
     assert code == EXIT_OK, capsys.readouterr().err[-3000:]
     (experiment,) = tmp_path.iterdir()
     trials = {path.name: path for path in experiment.iterdir() if (path / "progress.csv").exists()}
@@ -82,6 +84,7 @@ def test_rllib_prefvec_and_omnisafe_trials_run_in_one_experiment_with_the_common
         assert params["algo"] == name.split("_seed")[0]
         assert params["prefvec_training"] == {"psi_network": "shared"} and params["prefvec_curriculum"] == {"max_tasks": 2}
         assert params["omnisafe_settings"] == {"algo_cfgs": {"update_iters": 2}}
+        assert params["rllib_settings"] == {"lr": 0.0005}
     # --omnisafe-set reached OmniSafe's own config (its default update_iters is 10).
     (omnisafe_config,) = (trials["cpo_seed0"] / "omnisafe").glob("*/*/config.json")
     assert json.loads(omnisafe_config.read_text())["algo_cfgs"]["update_iters"] == 2
@@ -331,7 +334,8 @@ def test_resume_continues_the_experiment_started_with_the_same_settings_and_name
     seed0 = experiment("20261218-100000", [0])  # started before --baselines existed: "matched"
     seeds12 = experiment("20261218-110000", [1, 2], baselines="matched", env_options={})
     wanted = {"algos": ["dqn"], "episodes": 10, "stop_at_episodes": 10, "baselines": "matched", "env_options": {},
-              "time_limit": "terminal", "prefvec_training": {}, "prefvec_curriculum": {}, "omnisafe_settings": {}}
+              "time_limit": "terminal", "prefvec_training": {}, "prefvec_curriculum": {}, "omnisafe_settings": {},
+              "rllib_settings": {}}
     assert latest_experiment(tmp_path, "gridworld", {**wanted, "seeds": [0]}) == seed0
     assert latest_experiment(tmp_path, "gridworld", {**wanted, "seeds": [1, 2]}) == seeds12
     assert latest_experiment(tmp_path, "gridworld") == seeds12
@@ -400,3 +404,20 @@ def test_a_comparison_with_omnisafe_trials_is_not_continued_past_its_stop(tmp_pa
         run_comparison(env="gridworld", algos=["cpo", "dqn"], seeds=[0], episodes=100, storage=tmp_path,
                        resume=True, stop_at_episodes=20)
     assert not (folder / "stop_at.json").exists()
+
+
+def test_rllib_settings_reach_the_rllib_baselines_alone():
+    from rllib_prefvec.harness.compare import _algorithm_config, _settings
+
+    trial = {"env": "gridworld", "episodes": 100, "seed": 0, "num_env_runners": 0, "num_cpus_per_env_runner": 1.0,
+             "eval_interval_episodes": 50, "eval_episodes": 5, "baselines": "paper",
+             "rllib_settings": {"lr": 2e-3, "model_config.fcnet_hiddens": [64, 32]}}
+    ppo = _algorithm_config({**trial, "algo": "ppo"}, _settings(trial, None))
+    assert ppo.lr == 2e-3 and ppo.model_config["fcnet_hiddens"] == [64, 32]
+    assert ppo.model_config["fcnet_activation"] == "tanh"  # the rest of the paper preset's model stays
+    assert ppo.num_epochs == 30  # and of its training settings
+    stock = _algorithm_config({**trial, "algo": "ppo", "rllib_settings": {}}, _settings(trial, None))
+    assert stock.lr == 5e-5 and stock.model_config["fcnet_hiddens"] == [256, 256]
+    prefvec = _algorithm_config({**trial, "algo": "prefvec_d"}, _settings(trial, None))
+    default = _algorithm_config({**trial, "algo": "prefvec_d", "rllib_settings": {}}, _settings(trial, None))
+    assert prefvec.lr == default.lr != 2e-3

@@ -209,6 +209,10 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--omnisafe-set", action="append", default=[], metavar="NAME=VALUE",
                          help="an OmniSafe setting for cpo and p3o (custom_cfgs; JSON value, dotted name), e.g. "
                               "--omnisafe-set algo_cfgs.steps_per_epoch=20000; repeat for several")
+    compare.add_argument("--rllib-set", action="append", default=[], metavar="NAME=VALUE",
+                         help="an RLlib setting for dqn, ppo and sac over their preset's (JSON value): a "
+                              "config.training() argument, e.g. --rllib-set lr=0.001, or a model config entry, "
+                              "e.g. --rllib-set 'model_config.fcnet_hiddens=[64,32]'; repeat for several")
     compare.add_argument("--resume", action="store_true",
                          help="continue the newest interrupted comparison of --env in --storage; finished "
                               "trials are not redone. With a later --stop-at than it was started with, its "
@@ -289,6 +293,10 @@ def _compare(args: argparse.Namespace) -> int:
         training, curriculum = parse_settings(args.set, "--set"), parse_settings(args.curriculum, "--curriculum")
         env_options = _check_env_options(args)
         omnisafe_settings = _check_omnisafe_settings(args, algos)
+        rllib_settings = parse_settings(args.rllib_set, "--rllib-set")
+        from rllib_prefvec.harness.compare import check_rllib_settings
+
+        check_rllib_settings(args.env, algos, args.episodes, args.baselines, rllib_settings)
         if args.address is not None:
             check_cluster_address(args.address)
     except (ValueError, ConnectionError) as error:
@@ -309,7 +317,7 @@ def _compare(args: argparse.Namespace) -> int:
             eval_interval_episodes=args.eval_interval, eval_episodes=args.eval_episodes, resume=args.resume,
             time_limit=args.time_limit, stop_at_episodes=args.stop_at, num_learners=args.num_learners,
             prefvec_training=training, prefvec_curriculum=curriculum, baselines=args.baselines,
-            env_options=env_options, omnisafe_settings=omnisafe_settings,
+            env_options=env_options, omnisafe_settings=omnisafe_settings, rllib_settings=rllib_settings,
         )
     except (ValueError, ConnectionError) as error:
         print(f"prefvec compare: error: {error}", file=sys.stderr)

@@ -28,7 +28,7 @@ from rllib_prefvec.harness.cluster import (check_cluster_address, cpus_per_env_r
                                            sigterm_stops_like_ctrl_c)
 from rllib_prefvec.algorithm.variants import check_static_curriculum
 from rllib_prefvec.envs.user_envs import check_env_options
-from rllib_prefvec.harness.training import ProgressPrinter, TrialSettings, build_algorithm_config
+from rllib_prefvec.harness.training import ProgressPrinter, TrialSettings, apply_rllib_settings, build_algorithm_config
 from rllib_prefvec.harness.registry import check_baseline_preset, folder_name, get_algorithm, get_env, is_prefvec
 from rllib_prefvec.harness.results import STOP_AT_FILE, last_episodes_total, recorded_stop_at
 
@@ -72,14 +72,38 @@ def _settings(config: dict[str, Any], env_error_dir: str | None) -> TrialSetting
 
 
 def _algorithm_config(config: dict[str, Any], settings: TrialSettings):
-    """The trial's AlgorithmConfig, with the comparison's PrefVeC settings on the PrefVeC variants."""
+    """The trial's AlgorithmConfig, with the comparison's PrefVeC settings on the PrefVeC variants
+    and its RLlib settings on the RLlib baselines."""
     algorithm_config = build_algorithm_config(config["algo"], settings)
     if is_prefvec(config["algo"]):
         if config.get("prefvec_training"):
             algorithm_config.training(**config["prefvec_training"])
         if config.get("prefvec_curriculum"):
             algorithm_config.curriculum(**config["prefvec_curriculum"])
+    elif config.get("rllib_settings"):
+        apply_rllib_settings(algorithm_config, config["rllib_settings"])
     return algorithm_config
+
+
+def rllib_baselines(algos: Sequence[str]) -> list[str]:
+    """The algorithms of ``algos`` that ``rllib_settings`` apply to: RLlib's DQN, PPO and SAC."""
+    return [algo for algo in algos if get_algorithm(algo).kind == "rllib" and not is_prefvec(algo)]
+
+
+def check_rllib_settings(env: str, algos: Sequence[str], episodes: int, baselines: str,
+                         settings: dict[str, Any] | None) -> None:
+    """ValueError if ``settings`` name what an RLlib baseline's config does not take, or there is none."""
+    if not settings:
+        return
+    targets = rllib_baselines(algos)
+    if not targets:
+        raise ValueError("--rllib-set applies to RLlib's baselines (dqn, ppo, sac), and --algos has none")
+    for algo in targets:
+        try:
+            apply_rllib_settings(build_algorithm_config(algo, TrialSettings(env=get_env(env), episodes=episodes,
+                                                                            baselines=baselines)), settings)
+        except ValueError as error:
+            raise ValueError(f"--rllib-set for {algo}: {error}") from None
 
 
 def check_prefvec_settings(training: dict[str, Any] | None, curriculum: dict[str, Any] | None) -> None:
@@ -208,7 +232,7 @@ def outcome_of(results, experiment_path: str, episodes: int, stop_at: int | None
 
 # What a resumed comparison must have been started with, beside its algorithms and seeds.
 RESUME_KEYS = ("episodes", "stop_at_episodes", "baselines", "env_options", "time_limit", "prefvec_training",
-               "prefvec_curriculum", "omnisafe_settings")
+               "prefvec_curriculum", "omnisafe_settings", "rllib_settings")
 
 
 TRIAL_FOLDER = re.compile(r"^(?P<algo>.+)_seed(?P<seed>\d+)$")  # what _trial_name makes
@@ -233,7 +257,7 @@ def experiment_settings(experiment: Path) -> dict[str, Any] | None:
     # Experiments from before a key existed ran its default.
     defaults = {"stop_at_episodes": first.get("episodes"), "baselines": "matched", "env_options": {},
                 "time_limit": "terminal", "prefvec_training": {}, "prefvec_curriculum": {},
-                "omnisafe_settings": {}}
+                "omnisafe_settings": {}, "rllib_settings": {}}
     return {"algos": sorted({match["algo"] for match in folders}),
             "seeds": sorted({int(match["seed"]) for match in folders}),
             **{key: first.get(key, defaults.get(key)) for key in RESUME_KEYS}}
@@ -304,6 +328,7 @@ def run_comparison(
     baselines: str = "matched",
     env_options: dict[str, Any] | None = None,
     omnisafe_settings: dict[str, Any] | None = None,
+    rllib_settings: dict[str, Any] | None = None,
 ) -> ComparisonOutcome:
     """Train every algorithm of ``algos`` with every seed of ``seeds`` on ``env`` in one Tune run.
 
@@ -334,6 +359,9 @@ def run_comparison(
             [-100.0, 1.0]}`` (``TrialSettings.env_options``).
         omnisafe_settings: OmniSafe ``custom_cfgs`` for the cpo and p3o trials, merged over the
             preset's, e.g. ``{"algo_cfgs": {"steps_per_epoch": 20000}}``.
+        rllib_settings: overrides for the RLlib baselines (dqn, ppo, sac) over the preset's:
+            ``config.training()`` arguments and ``model_config.NAME`` entries, e.g. ``{"lr": 1e-3,
+            "model_config.fcnet_hiddens": [64, 32]}`` (``training.apply_rllib_settings``).
     """
     env_entry = get_env(env)
     check_time_limit_mode(time_limit)
@@ -347,13 +375,15 @@ def run_comparison(
         raise ValueError(f"--stop-at must be in [1, --episodes={episodes}]; got {stop_at_episodes}")
     check_prefvec_settings(prefvec_training, prefvec_curriculum)
     check_baseline_preset(baselines)
+    check_rllib_settings(env, algos, episodes, baselines, rllib_settings)
     env_options = check_env_options(env_entry.gym_id, env_options)
     check_static_curriculum(env_entry, algos, env_options, prefvec_curriculum)
     storage_path = Path(storage).expanduser().resolve()
     wanted = {"algos": sorted(algos), "seeds": sorted(seeds), "episodes": episodes,
               "stop_at_episodes": stop_at_episodes or episodes, "baselines": baselines, "env_options": env_options,
               "time_limit": time_limit, "prefvec_training": dict(prefvec_training or {}),
-              "prefvec_curriculum": dict(prefvec_curriculum or {}), "omnisafe_settings": dict(omnisafe_settings or {})}
+              "prefvec_curriculum": dict(prefvec_curriculum or {}), "omnisafe_settings": dict(omnisafe_settings or {}),
+              "rllib_settings": dict(rllib_settings or {})}
     previous = latest_experiment(storage_path, env, wanted) if resume else None
     continuing = False
     if resume and previous is None:  # started with an earlier --stop-at: continue it to this one
@@ -403,6 +433,7 @@ def run_comparison(
                     "prefvec_training": dict(prefvec_training or {}),
                     "prefvec_curriculum": dict(prefvec_curriculum or {}),
                     "omnisafe_settings": dict(omnisafe_settings or {}),
+                    "rllib_settings": dict(rllib_settings or {}),
                     "baselines": baselines,
                     "env_options": env_options,
                 },

@@ -25,7 +25,9 @@ TABLE_COLUMNS = ("algorithm", "seeds", "final eval success", "final eval collisi
 CURVE_POINTS = 100
 # Seeds of one row must have run alike: experiments reported together must agree on these params.
 SAME_SETTINGS = ("episodes", "stop_at_episodes", "env_options", "time_limit", "prefvec_training", "prefvec_curriculum",
-                 "eval_interval_episodes", "eval_episodes")
+                 "omnisafe_settings", "rllib_settings", "eval_interval_episodes", "eval_episodes")
+# Settings that are a dict of overrides: an experiment from before the key existed ran none ({}).
+OVERRIDE_SETTINGS = ("env_options", "prefvec_training", "prefvec_curriculum", "omnisafe_settings", "rllib_settings")
 
 
 @dataclass
@@ -59,6 +61,7 @@ def load_trials(experiment_dir: str | Path) -> list[Trial]:
         # A baseline run in the "paper" preset is its own row: "ppo (paper)" beside "ppo".
         algo = algorithm_label(params["algo"], params.get("baselines", "matched"))
         settings = {key: params.get(key) for key in SAME_SETTINGS}
+        settings.update({key: settings[key] or {} for key in OVERRIDE_SETTINGS})
         settings["stop_at_episodes"] = recorded_stop_at(experiment_dir) or settings["stop_at_episodes"]
         reached = int(progress["episodes_total"].iloc[-1]) if "episodes_total" in progress else 0
         target = settings["stop_at_episodes"] or params.get("episodes")

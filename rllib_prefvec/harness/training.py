@@ -7,6 +7,7 @@ env runners, seed), so their results share the keys of docs/design.md, "Result k
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
 from dataclasses import dataclass, field
@@ -15,6 +16,7 @@ from typing import Any
 
 import ray
 from ray import tune
+from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 
 from rllib_prefvec.harness.cluster import (check_cluster_address, cpus_per_env_runner, init_ray,
                                            sigterm_stops_like_ctrl_c)
@@ -124,6 +126,38 @@ def build_algorithm_config(algo: str, settings: TrialSettings):
     else:
         config.evaluation(evaluation_num_env_runners=0, evaluation_config={
             "explore": False, "env_config": {**settings.env_config, **dict(settings.env.evaluation_env_config)}})
+    return config
+
+
+MODEL_CONFIG_PREFIX = "model_config."
+
+
+def apply_rllib_settings(config, settings: dict[str, Any]):
+    """Override an RLlib baseline's config: ``{"lr": 1e-3, "model_config.fcnet_hiddens": [64, 32]}``.
+
+    Plain names are ``config.training()`` arguments; ``model_config.NAME`` replaces one entry of
+    the RLModule's model config. Raises ValueError naming a setting the config does not take.
+    """
+    training = {name: value for name, value in settings.items() if not name.startswith(MODEL_CONFIG_PREFIX)}
+    model = {name.removeprefix(MODEL_CONFIG_PREFIX): value for name, value in settings.items()
+             if name.startswith(MODEL_CONFIG_PREFIX)}
+    try:
+        config.training(**training)
+    except TypeError as error:
+        raise ValueError(f"{type(config).__name__}.training() does not take these settings: {error}") from None
+    if model:
+        # The preset's own model config (a DefaultModelConfig or a dict), not RLlib's auto-included
+        # keys, which it merges in again when the module is built.
+        current = config._model_config
+        known = {f.name for f in dataclasses.fields(current)} if dataclasses.is_dataclass(current) else set(current)
+        known |= {f.name for f in dataclasses.fields(DefaultModelConfig)}
+        unknown = sorted(set(model) - known)
+        if unknown:
+            raise ValueError(f"the model config has no {', '.join(MODEL_CONFIG_PREFIX + name for name in unknown)} "
+                             "(neither a DefaultModelConfig field nor a key the preset sets)")
+        merged = (dataclasses.replace(current, **model) if dataclasses.is_dataclass(current)
+                  else {**current, **model})
+        config.rl_module(model_config=merged)
     return config
 
 
