@@ -30,6 +30,9 @@ from rllib_prefvec.harness.registry import ENVS
 RAW_ENVS = ("gridworld", "intersection", "merge")
 SAMPLED_ENVS = ("intersection", "merge")
 PAPER_EPISODES = {"intersection": 90_000, "merge": 300_000}
+# No evaluation runners: Merge's own-process evaluation runner would ask for a CPU share that the
+# sampled runners already hold, and the build would wait for it for good.
+NO_EVALUATION = {"evaluation_interval": None, "evaluation_num_env_runners": 0}
 
 
 def raw_steps_per_s(gym_id: str, seconds: float, seed: int = 0, **env_kwargs) -> tuple[float, float]:
@@ -65,7 +68,7 @@ def sampling_steps_per_s(env_name: str, num_env_runners: int, steps_per_runner: 
 
     settings = TrialSettings(env=ENVS[env_name], episodes=10**9, num_env_runners=num_env_runners,
                              num_cpus_per_env_runner=min(1.0, 2.0 / num_env_runners))
-    config = build_algorithm_config("prefvec_d", settings).evaluation(evaluation_interval=None)
+    config = build_algorithm_config("prefvec_d", settings).evaluation(**NO_EVALUATION)
     algo = config.build_algo()
     try:
         sample = lambda runner: runner.sample(num_timesteps=steps_per_runner, random_actions=False)  # noqa: E731
@@ -86,7 +89,7 @@ def learner_updates_per_s(env_name: str, seconds: float, fill_steps: int = 400, 
     from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
 
     settings = TrialSettings(env=ENVS[env_name], episodes=10**9, num_env_runners=0)
-    config = build_algorithm_config("prefvec_d", settings).evaluation(evaluation_interval=None)
+    config = build_algorithm_config("prefvec_d", settings).evaluation(**NO_EVALUATION)
     algo = config.training(**training).build_algo()
     try:
         algo.local_replay_buffer.add(algo.env_runner.sample(num_timesteps=fill_steps, random_actions=True))
