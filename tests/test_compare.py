@@ -13,7 +13,8 @@ from pathlib import Path
 import pytest
 
 from rllib_prefvec.harness.cli import EXIT_BAD_INPUT, EXIT_OK, main
-from rllib_prefvec.harness.compare import latest_experiment, outcome_of, trial_metrics
+from rllib_prefvec.harness.compare import outcome_of, trial_metrics
+from rllib_prefvec.harness.experiments import latest_experiment
 from rllib_prefvec.envs.gridworld import GridWorldEnv
 
 REPOSITORY = Path(__file__).resolve().parents[1]
@@ -307,7 +308,7 @@ def test_a_checkpoint_cut_off_mid_write_resumes_from_the_one_kept_before_it(two_
 
 
 def test_an_experiment_stopped_before_some_trials_started_still_has_all_its_algorithms_and_seeds(tmp_path):
-    from rllib_prefvec.harness.compare import experiment_settings
+    from rllib_prefvec.harness.experiments import experiment_settings
 
     # Tune makes every trial's folder when the run starts; params.json only once a trial starts.
     experiment = tmp_path / "compare_gridworld_20261221-025147"
@@ -354,7 +355,8 @@ def result_rows(trial_dir: Path) -> list[dict]:
 def test_resume_with_a_later_stop_at_continues_finished_trials_from_their_checkpoints(two_cpu_ray, tmp_path):
 
     from rllib_prefvec.harness.checkpoints import EPISODES_FILE
-    from rllib_prefvec.harness.compare import experiment_settings, run_comparison
+    from rllib_prefvec.harness.compare import run_comparison
+    from rllib_prefvec.harness.experiments import experiment_settings
     from rllib_prefvec.harness.report import load_trials
 
     # 3,000 episodes over 6 tasks: a switch every 500 episodes. No updates, so each run only samples

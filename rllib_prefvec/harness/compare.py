@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import tempfile
 import time
 from dataclasses import dataclass
@@ -30,13 +29,14 @@ from rllib_prefvec.algorithm.variants import check_static_curriculum
 from rllib_prefvec.envs.user_envs import check_env_options
 from rllib_prefvec.harness.training import ProgressPrinter, TrialSettings, apply_rllib_settings, build_algorithm_config
 from rllib_prefvec.harness.registry import check_baseline_preset, folder_name, get_algorithm, get_env, is_prefvec
-from rllib_prefvec.harness.results import STOP_AT_FILE, last_episodes_total, recorded_stop_at
+from rllib_prefvec.harness.experiments import (EXPERIMENT_PREFIX, check_continuable, experiment_settings,
+                                               finished_short_of, latest_experiment)
+from rllib_prefvec.harness.results import STOP_AT_FILE
 
 # What every trial reports to Tune (docs/design.md, "Result keys"); PrefVeC adds its curriculum and replay share.
 COMMON_KEYS = ("episodes_total", "env_steps_total", "collision_rate", "success_rate", "episode_return_mean")
 EVAL_KEYS = ("collision_rate", "success_rate", "episode_return_mean", "num_episodes", "at_episodes")
 CHECKPOINT_INTERVAL_S = 120.0
-EXPERIMENT_PREFIX = "compare_"
 
 
 def trial_metrics(result: dict[str, Any]) -> dict[str, Any]:
@@ -230,83 +230,6 @@ def outcome_of(results, experiment_path: str, episodes: int, stop_at: int | None
     return ComparisonOutcome(experiment_path, trial_paths, errors, sorted(unfinished))
 
 
-# What a resumed comparison must have been started with, beside its algorithms and seeds.
-RESUME_KEYS = ("episodes", "stop_at_episodes", "baselines", "env_options", "time_limit", "prefvec_training",
-               "prefvec_curriculum", "omnisafe_settings", "rllib_settings")
-
-
-TRIAL_FOLDER = re.compile(r"^(?P<algo>.+)_seed(?P<seed>\d+)$")  # what _trial_name makes
-
-
-def experiment_settings(experiment: Path) -> dict[str, Any] | None:
-    """The algorithms, seeds and ``RESUME_KEYS`` an experiment was started with.
-
-    Algorithms and seeds come from the trial folders, which Tune makes for every trial when the
-    run starts, so trials that never started count too; the other settings from the params.json
-    of those that did (the same in each: one run has one param space).
-    """
-    folders = [TRIAL_FOLDER.match(path.name) for path in experiment.iterdir() if path.is_dir()]
-    folders = [match for match in folders if match]
-    trials = [json.loads(path.read_text()) for path in sorted(experiment.glob("*/params.json"))]
-    trials = [params for params in trials if "algo" in params]
-    if not trials:
-        return None
-    first = trials[0]
-    if recorded_stop_at(experiment) is not None:  # continued past the --stop-at it was started with
-        first = {**first, "stop_at_episodes": recorded_stop_at(experiment)}
-    # Experiments from before a key existed ran its default.
-    defaults = {"stop_at_episodes": first.get("episodes"), "baselines": "matched", "env_options": {},
-                "time_limit": "terminal", "prefvec_training": {}, "prefvec_curriculum": {},
-                "omnisafe_settings": {}, "rllib_settings": {}}
-    return {"algos": sorted({match["algo"] for match in folders}),
-            "seeds": sorted({int(match["seed"]) for match in folders}),
-            **{key: first.get(key, defaults.get(key)) for key in RESUME_KEYS}}
-
-
-def _stops_earlier(settings: dict[str, Any] | None, wanted: dict[str, Any]) -> bool:
-    """Whether ``settings`` are ``wanted`` but for an earlier ``stop_at_episodes``."""
-    if settings is None or settings["stop_at_episodes"] >= wanted["stop_at_episodes"]:
-        return False
-    return {**settings, "stop_at_episodes": None} == {**wanted, "stop_at_episodes": None}
-
-
-def latest_experiment(storage: str | Path, env: str, wanted: dict[str, Any] | None = None,
-                      stopping_earlier: bool = False) -> Path | None:
-    """The newest restorable ``compare_<env>_*`` experiment in ``storage`` (what ``--resume``
-    continues); with ``wanted``, the newest whose trials were started with those settings, or with
-    ``stopping_earlier`` the newest with those settings but an earlier ``--stop-at``."""
-    candidates = sorted(Path(storage).expanduser().resolve().glob(f"{EXPERIMENT_PREFIX}{folder_name(env)}_*"))
-    candidates = [path for path in candidates if tune.Tuner.can_restore(str(path))]
-    if wanted is not None:
-        matches = _stops_earlier if stopping_earlier else (lambda settings, wanted: settings == wanted)
-        candidates = [path for path in candidates if matches(experiment_settings(path), wanted)]
-    return candidates[-1] if candidates else None
-
-
-def _finished_short_of(experiment: Path, stop_at: int) -> bool:
-    """Whether a trial of ``experiment`` reached the --stop-at it was started with but not ``stop_at``.
-
-    Tune resumes only unfinished trials unless told to resume finished ones too; those that are
-    already at ``stop_at`` then return at once (``comparison_trainable``).
-    """
-    trials = [path for path in experiment.iterdir() if TRIAL_FOLDER.match(path.name)]
-    started = [json.loads(Path(path, "params.json").read_text()) for path in trials
-               if Path(path, "params.json").is_file()]
-    if not started or any(get_algorithm(params["algo"]).kind == "omnisafe" for params in started):
-        return False  # OmniSafe trials are never continued past their stop (_check_continuable)
-    first_stop = started[0].get("stop_at_episodes", started[0]["episodes"])
-    return any(first_stop <= last_episodes_total(path) < stop_at for path in trials)
-
-
-def _check_continuable(experiment: Path, algos: Sequence[str]) -> None:
-    """ValueError if ``experiment`` cannot be taken past the --stop-at it was started with."""
-    omnisafe = sorted(algo for algo in algos if get_algorithm(algo).kind == "omnisafe")
-    if omnisafe:
-        raise ValueError(f"--resume cannot take {experiment.name} past the --stop-at it was started with: OmniSafe "
-                         f"trials ({', '.join(omnisafe)}) keep no checkpoint to continue from; resume it with its "
-                         "own --stop-at")
-
-
 def run_comparison(
     *,
     env: str,
@@ -389,7 +312,7 @@ def run_comparison(
     if resume and previous is None:  # started with an earlier --stop-at: continue it to this one
         previous = latest_experiment(storage_path, env, wanted, stopping_earlier=True)
         if previous is not None:
-            _check_continuable(previous, algos)
+            check_continuable(previous, algos)
             continuing = True
     if resume and previous is None:
         newest = latest_experiment(storage_path, env)
@@ -406,7 +329,7 @@ def run_comparison(
     try:
         if previous is not None:
             again, skip = tune.ResumeConfig.ResumeType.RESUME, tune.ResumeConfig.ResumeType.SKIP
-            finished = again if _finished_short_of(previous, wanted["stop_at_episodes"]) else skip
+            finished = again if finished_short_of(previous, wanted["stop_at_episodes"]) else skip
             tuner = tune.Tuner.restore(
                 str(previous), trainable=trainable(wanted["stop_at_episodes"]),
                 _resume_config=tune.ResumeConfig(finished=finished, unfinished=again, errored=again))
