@@ -33,7 +33,7 @@ import torch
 
 from rllib_prefvec.harness.training import run_training
 from rllib_prefvec.harness.registry import get_algorithm
-from rllib_prefvec.harness.cli import parse_settings
+from rllib_prefvec.harness.arguments import parse_settings
 from rllib_prefvec.harness.results import episodes_to_threshold, evaluation_rounds, load_progress, mean_std
 
 PREFVEC_ALGOS = ("prefvec_d", "prefvec_s", "fastrl", "prefvec_d_per")

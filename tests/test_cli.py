@@ -121,7 +121,7 @@ def test_compare_rejects_a_stop_past_the_budget_and_more_learners_than_prefvec_t
 
 
 def test_prefvec_settings_parse_as_json_and_unknown_ones_are_refused_before_ray_starts(tmp_path, capsys, ray_starts):
-    from rllib_prefvec.harness.cli import parse_settings
+    from rllib_prefvec.harness.arguments import parse_settings
 
     assert parse_settings(["td_loss=huber", "grad_clip=null", "max_tasks=3", "rho=0.2"], "--set") == {
         "td_loss": "huber", "grad_clip": None, "max_tasks": 3, "rho": 0.2}
@@ -144,7 +144,7 @@ def test_prefvec_settings_parse_as_json_and_unknown_ones_are_refused_before_ray_
 
 def test_omnisafe_settings_nest_reach_the_comparison_and_unknown_ones_are_refused(tmp_path, monkeypatch, capsys, ray_starts):
     from rllib_prefvec.harness import compare
-    from rllib_prefvec.harness.cli import parse_nested_settings
+    from rllib_prefvec.harness.arguments import parse_nested_settings
 
     assert parse_nested_settings(["algo_cfgs.steps_per_epoch=20000", "algo_cfgs.update_iters=1", "seed=3"],
                                  "--omnisafe-set") == {"algo_cfgs": {"steps_per_epoch": 20000, "update_iters": 1},

@@ -11,110 +11,22 @@ Exit codes: 0 done, 1 the trial failed, 2 bad input.
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import sys
-from pathlib import Path
 from typing import Sequence
 
-from rllib_prefvec.constants import ONE_LEARNER_ONLY
+from rllib_prefvec.harness.arguments import (check_env_settings, check_num_learners, check_omnisafe_settings,
+                                             check_storage, non_negative_int, parse_settings, positive_int)
 from rllib_prefvec.harness.cluster import check_cluster_address
 from rllib_prefvec.envs.time_limit import TIME_LIMIT_MODES
-from rllib_prefvec.harness.registry import ALGORITHMS, BASELINE_PRESETS, ENVS, get_algorithm, get_env, is_prefvec
+from rllib_prefvec.harness.registry import ALGORITHMS, BASELINE_PRESETS, ENVS, get_algorithm, get_env
 
 EXIT_OK, EXIT_TRIAL_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 DEFAULT_STORAGE = "prefvec_results"
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
-
-
-def _non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
-    return value
-
-
-def check_storage(storage: str) -> None:
-    """Create the ``--storage`` folder now, so a path that cannot be used fails before Ray starts.
-
-    URIs (``s3://...``) are left to Tune's pyarrow file systems.
-    """
-    if "://" in storage:
-        return
-    path = Path(storage).expanduser()
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as error:
-        raise ValueError(f"--storage {storage}: cannot create this folder ({error.strerror or error})") from None
-    if not os.access(path, os.W_OK | os.X_OK):
-        raise ValueError(f"--storage {storage}: this folder is not writable")
-
-
-def parse_settings(pairs: Sequence[str], flag: str) -> dict:
-    """``["a=1", "b=x"]`` -> ``{"a": 1, "b": "x"}``: JSON values, bare words as strings."""
-    settings = {}
-    for pair in pairs:
-        name, equals, value = pair.partition("=")
-        if not name or not equals:
-            raise ValueError(f"{flag} expects NAME=VALUE; got {pair!r}")
-        try:
-            settings[name] = json.loads(value)
-        except json.JSONDecodeError:
-            settings[name] = value
-    return settings
-
-
-def parse_nested_settings(pairs: Sequence[str], flag: str) -> dict:
-    """``["algo_cfgs.update_iters=2"]`` -> ``{"algo_cfgs": {"update_iters": 2}}``: dotted names nest."""
-    nested: dict = {}
-    for name, value in parse_settings(pairs, flag).items():
-        *parents, leaf = name.split(".")
-        if not all(parents) or not leaf:
-            raise ValueError(f"{flag} expects NAME=VALUE with a dotted NAME such as algo_cfgs.update_iters; got {name!r}")
-        node = nested
-        for parent in parents:
-            node = node.setdefault(parent, {})
-            if not isinstance(node, dict):
-                raise ValueError(f"{flag} sets {parent!r} both as a value and as a group")
-        node[leaf] = value
-    return nested
-
-
-def _check_omnisafe_settings(args: argparse.Namespace, algos: Sequence[str]) -> dict:
-    """``--omnisafe-set``'s nested settings, checked against each OmniSafe algorithm's own config."""
-    settings = parse_nested_settings(args.omnisafe_set, "--omnisafe-set")
-    if not settings:
-        return settings
-    omnisafe_algos = [algo for algo in algos if get_algorithm(algo).kind == "omnisafe"]
-    if not omnisafe_algos:
-        raise ValueError("--omnisafe-set applies to OmniSafe's algorithms (cpo, p3o), and --algos has none")
-    from baselines.omnisafe_runner import make_run_spec
-
-    for algo in omnisafe_algos:
-        try:
-            make_run_spec(algo, args.env, args.episodes, 0, os.devnull, custom_cfgs=settings, preset=args.baselines)
-        except KeyError as error:  # a KeyError's text is its repr: unquote it
-            raise ValueError(f"--omnisafe-set: {error.args[0]}") from None
-        except ValueError as error:
-            raise ValueError(f"--omnisafe-set: {error}") from None
-    return settings
-
-
 def _add_trial_options(parser: argparse.ArgumentParser) -> None:
     """The options ``train`` and ``compare`` share for each trial."""
-    parser.add_argument("--num-learners", type=_non_negative_int, default=0,
+    parser.add_argument("--num-learners", type=non_negative_int, default=0,
                         help="RLlib learner processes per trial (default 0: learn in the trial's process); "
                              "PrefVeC takes 0 or 1")
     parser.add_argument("--env-set", action="append", default=[], metavar="NAME=VALUE",
@@ -123,23 +35,6 @@ def _add_trial_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--baselines", choices=BASELINE_PRESETS, default="matched",
                         help="the baselines' preset: matched (default: PrefVeC's network, replay and update "
                              "ratio) or paper (PPO, SAC, CPO, P3O as the paper's authors ran them)")
-
-
-def _check_env_options(args: argparse.Namespace) -> dict:
-    """``--env-set``'s options, checked by building the env once with them (gymnasium loads only if given)."""
-    options = parse_settings(args.env_set, "--env-set")
-    if not options:
-        return options
-    from rllib_prefvec.envs.user_envs import check_env_options
-
-    return check_env_options(get_env(args.env).gym_id, options)
-
-
-def check_num_learners(algos: Sequence[str], num_learners: int) -> None:
-    """PrefVeC's variants train on one learner: refuse more before Ray starts."""
-    prefvec = [algo for algo in algos if is_prefvec(algo)]
-    if num_learners > 1 and prefvec:
-        raise ValueError(f"--num-learners {num_learners} with {', '.join(prefvec)}: {ONE_LEARNER_ONLY}")
 
 
 class _OneLineErrorParser(argparse.ArgumentParser):
@@ -156,18 +51,18 @@ def build_parser() -> argparse.ArgumentParser:
     train = commands.add_parser("train", help="train one algorithm on one env as a Tune experiment")
     train.add_argument("--env", required=True, help=f"env: {', '.join(sorted(ENVS))}")
     train.add_argument("--algo", required=True, help=f"algorithm: {', '.join(sorted(ALGORITHMS))}")
-    train.add_argument("--episodes", required=True, type=_positive_int, help="episode budget")
-    train.add_argument("--seed", type=_non_negative_int, default=0, help="trial seed (default 0)")
-    train.add_argument("--num-env-runners", type=_non_negative_int, default=0,
+    train.add_argument("--episodes", required=True, type=positive_int, help="episode budget")
+    train.add_argument("--seed", type=non_negative_int, default=0, help="trial seed (default 0)")
+    train.add_argument("--num-env-runners", type=non_negative_int, default=0,
                        help="remote env runners; 0 samples in the trial's process (default 0)")
     train.add_argument("--storage", default=DEFAULT_STORAGE,
                        help=f"Tune storage directory (default ./{DEFAULT_STORAGE})")
     train.add_argument("--address", default=None,
                        help="address of a running Ray cluster (HOST:PORT, ray://HOST:PORT or auto); "
                             "default: start a local Ray with this machine's CPUs")
-    train.add_argument("--eval-interval", type=_positive_int, default=None,
+    train.add_argument("--eval-interval", type=positive_int, default=None,
                        help="evaluate every N training episodes (default: the env's, at most the budget)")
-    train.add_argument("--eval-episodes", type=_positive_int, default=None,
+    train.add_argument("--eval-episodes", type=positive_int, default=None,
                        help="episodes per evaluation (default: the env's)")
     _add_trial_options(train)
     train.add_argument("--time-limit", choices=TIME_LIMIT_MODES, default="terminal",
@@ -178,26 +73,26 @@ def build_parser() -> argparse.ArgumentParser:
     compare.add_argument("--env", required=True, help=f"env: {', '.join(sorted(ENVS))}")
     compare.add_argument("--algos", required=True,
                          help=f"comma-separated algorithms: {', '.join(sorted(ALGORITHMS))}")
-    compare.add_argument("--seeds", type=_positive_int, default=3,
+    compare.add_argument("--seeds", type=positive_int, default=3,
                          help="number of seeds, --first-seed onwards (default 3: seeds 0, 1, 2)")
-    compare.add_argument("--first-seed", type=_non_negative_int, default=0,
+    compare.add_argument("--first-seed", type=non_negative_int, default=0,
                          help="the first seed (default 0); e.g. --seeds 2 --first-seed 1 runs seeds 1 and 2 "
                               "beside an experiment that already holds seed 0")
-    compare.add_argument("--episodes", required=True, type=_positive_int, help="episode budget of each trial")
-    compare.add_argument("--num-env-runners", type=_non_negative_int, default=0,
+    compare.add_argument("--episodes", required=True, type=positive_int, help="episode budget of each trial")
+    compare.add_argument("--num-env-runners", type=non_negative_int, default=0,
                          help="remote env runners per trial (default 0)")
     compare.add_argument("--storage", default=DEFAULT_STORAGE,
                          help=f"Tune storage directory (default ./{DEFAULT_STORAGE})")
     compare.add_argument("--address", default=None, help="address of a running Ray cluster (default: local Ray)")
-    compare.add_argument("--eval-interval", type=_positive_int, default=None,
+    compare.add_argument("--eval-interval", type=positive_int, default=None,
                          help="evaluate every N training episodes (default: the env's, at most the budget)")
-    compare.add_argument("--eval-episodes", type=_positive_int, default=None,
+    compare.add_argument("--eval-episodes", type=positive_int, default=None,
                          help="episodes per evaluation (default: the env's)")
     _add_trial_options(compare)
     compare.add_argument("--time-limit", choices=TIME_LIMIT_MODES, default="terminal",
                          help="the env's time limit, the same for every algorithm: terminal (default, the "
                               "paper's runs) or truncate (bootstrap there)")
-    compare.add_argument("--stop-at", type=_positive_int, default=None,
+    compare.add_argument("--stop-at", type=positive_int, default=None,
                          help="stop each trial at this many episodes; the curriculum still splits --episodes "
                               "(e.g. --episodes 90000 --stop-at 20000)")
     compare.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
@@ -228,15 +123,15 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("checkpoint", help="a PrefVeC checkpoint folder, or the trial folder holding it")
     evaluate.add_argument("--w", action="append", type=_preference, default=None,
                           help="a preference, comma-separated (e.g. -1000,1); repeat for several (default w_T)")
-    evaluate.add_argument("--episodes", type=_positive_int, default=100, help="episodes per (w, policy) (default 100)")
-    evaluate.add_argument("--seed", type=_non_negative_int, default=None,
+    evaluate.add_argument("--episodes", type=positive_int, default=100, help="episodes per (w, policy) (default 100)")
+    evaluate.add_argument("--seed", type=non_negative_int, default=None,
                           help="env seed (default the trial's: it replays the trial's first evaluation round)")
     evaluate.add_argument("--policy", default="gpi",
                           help="comma-separated: gpi (all trained heads), last (the last head), task:K (default gpi)")
     evaluate.add_argument("--render", choices=("ansi", "rgb_array"), default=None,
                           help="ansi: print the first episodes' frames (GridWorld); rgb_array: with --video")
     evaluate.add_argument("--video", default=None, help="write the first episodes to this .gif or .mp4")
-    evaluate.add_argument("--video-episodes", type=_positive_int, default=3, help="episodes recorded (default 3)")
+    evaluate.add_argument("--video-episodes", type=positive_int, default=3, help="episodes recorded (default 3)")
     return parser
 
 
@@ -291,8 +186,8 @@ def _compare(args: argparse.Namespace) -> int:
         check_storage(args.storage)
         check_num_learners(algos, args.num_learners)
         training, curriculum = parse_settings(args.set, "--set"), parse_settings(args.curriculum, "--curriculum")
-        env_options = _check_env_options(args)
-        omnisafe_settings = _check_omnisafe_settings(args, algos)
+        env_options = check_env_settings(args)
+        omnisafe_settings = check_omnisafe_settings(args, algos)
         rllib_settings = parse_settings(args.rllib_set, "--rllib-set")
         from rllib_prefvec.harness.compare import check_rllib_settings
 
@@ -364,7 +259,7 @@ def _train(args: argparse.Namespace) -> int:
         get_algorithm(args.algo)
         check_storage(args.storage)
         check_num_learners([args.algo], args.num_learners)
-        _check_env_options(args)
+        check_env_settings(args)
         if args.address is not None:
             check_cluster_address(args.address)
     except (ValueError, ConnectionError) as error:
