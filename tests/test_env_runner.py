@@ -1,4 +1,7 @@
-"""PrefVeC's env runner against RLlib's own: the same episodes, without per-step connector telemetry."""
+"""The harness's env runner against RLlib's own: the same episodes, without per-step connector telemetry.
+
+PrefVeC and every RLlib baseline sample with it (``harness/training.py``).
+"""
 
 import numpy as np
 import pytest
@@ -6,6 +9,7 @@ import torch
 from ray.rllib.connectors.connector_v2 import ConnectorV2
 from ray.rllib.env.single_agent_env_runner import SingleAgentEnvRunner
 
+from baselines.rllib_baselines import dqn_config, ppo_config, sac_config
 from rllib_prefvec import PrefVeCConfig
 from rllib_prefvec.algorithm.acting_connectors import (
     DEFAULT_ENV_TO_MODULE_PIECES,
@@ -18,6 +22,8 @@ from rllib_prefvec.algorithm.resumable_env_runner import (
     _UntimedEnvToModulePipeline,
     _UntimedModuleToEnvPipeline,
 )
+from rllib_prefvec.harness.registry import get_env
+from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
 
 
 class PassThrough(ConnectorV2):
@@ -34,9 +40,14 @@ def metric_keys(metrics: dict, prefix=()) -> set:
     return keys
 
 
-def sampled(runner_class, explore=True, user_connector=False):
-    torch.manual_seed(0)  # module weights and ε-greedy draws
-    config = PrefVeCConfig().environment("prefvec/GridWorld-v0").debugging(seed=0)
+GRIDWORLD = TrialSettings(env=get_env("gridworld"), episodes=1000)
+BASELINES = {"dqn": dqn_config, "ppo": ppo_config, "sac": sac_config}
+
+
+def sampled(runner_class, explore=True, user_connector=False, algo="prefvec_d"):
+    torch.manual_seed(0)  # module weights and ε-greedy (or policy) draws
+    config = BASELINES[algo](GRIDWORLD) if algo in BASELINES else PrefVeCConfig()
+    config = config.environment("prefvec/GridWorld-v0").debugging(seed=0)
     if user_connector:
         config = config.env_runners(env_to_module_connector=lambda env, spaces, device: [PassThrough()])
     runner = runner_class(config=config)
@@ -81,3 +92,32 @@ def test_a_users_own_connector_keeps_rllibs_pieces_around_it_untimed():
     assert type(ours._env_to_module) is _UntimedEnvToModulePipeline
     assert_same_episodes(our_episodes, stock_episodes)
     stock.stop(), ours.stop()
+
+
+@pytest.mark.parametrize("explore", [True, False], ids=["epsilon_greedy", "greedy"])
+def test_rllib_dqn_samples_rllibs_episodes_with_one_piece_each_way(explore):
+    stock, stock_episodes = sampled(SingleAgentEnvRunner, explore=explore, algo="dqn")
+    ours, our_episodes = sampled(ResumableEnvRunner, explore=explore, algo="dqn")
+    assert [type(c) for c in ours._env_to_module.connectors] == [LatestObservationsToTensor]
+    assert [type(c) for c in ours._module_to_env.connectors] == [ModuleOutputsToNumpy]
+    assert len(stock_episodes) > 10
+    assert_same_episodes(our_episodes, stock_episodes)
+    stock.stop(), ours.stop()
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_ppo_and_sac_keep_rllibs_pieces_untimed_and_sample_the_same_episodes(algo):
+    """Their modules output distribution inputs, so RLlib's GetActions must still sample the actions."""
+    stock, stock_episodes = sampled(SingleAgentEnvRunner, algo=algo)
+    ours, our_episodes = sampled(ResumableEnvRunner, algo=algo)
+    assert [type(c) for c in ours._env_to_module.connectors] == list(DEFAULT_ENV_TO_MODULE_PIECES)
+    assert [type(c) for c in ours._module_to_env.connectors] == list(DEFAULT_MODULE_TO_ENV_PIECES)
+    assert type(ours._module_to_env) is _UntimedModuleToEnvPipeline
+    assert len(stock_episodes) > 10
+    assert_same_episodes(our_episodes, stock_episodes)
+    stock.stop(), ours.stop()
+
+
+@pytest.mark.parametrize("algo", ["prefvec_d", "dqn", "ppo", "sac"])
+def test_every_rllib_algorithm_of_the_harness_samples_with_this_runner(algo):
+    assert build_algorithm_config(algo, GRIDWORLD).env_runner_cls is ResumableEnvRunner

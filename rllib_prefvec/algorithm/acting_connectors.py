@@ -1,9 +1,10 @@
-"""RLlib's default acting pipelines for PrefVeC's case, one connector piece each.
+"""RLlib's default acting pipelines for PrefVeC's and DQN's case, one connector piece each.
 
 RLlib's default env-to-module pipeline (five pieces) and module-to-env pipeline (six) serve every
 case: multi-agent, recurrent modules, continuous actions, nested observation spaces. For a
-single-agent ``SuccessorFeaturesTorchModule`` on the CPU with a Box observation and Discrete
-actions (every env PrefVeC runs) they come down to two steps, which these pieces do directly:
+single-agent module that outputs its actions itself (PrefVeC's ``SuccessorFeaturesTorchModule``
+and RLlib's DQN module, ε-greedy included) on the CPU, with a Box observation and Discrete actions
+(every env here), they come down to two steps, which these pieces do directly:
 
 - env to module: stack each episode's latest observation into one float32 tensor;
 - module to env: turn the module's output tensors into numpy, int64 as int32 and float64 as
@@ -37,6 +38,7 @@ from ray.rllib.connectors.module_to_env import (
     RemoveSingleTsTimeRankFromBatch,
     UnBatchToIndividualItems,
 )
+from ray.rllib.algorithms.dqn.torch.default_dqn_torch_rl_module import DefaultDQNTorchRLModule
 from ray.rllib.core.columns import Columns
 from ray.rllib.core.rl_module.rl_module import RLModule
 from ray.rllib.utils.annotations import override
@@ -49,6 +51,9 @@ DEFAULT_ENV_TO_MODULE_PIECES = (AddObservationsFromEpisodesToBatch, AddTimeDimTo
                                 AddStatesFromEpisodesToBatch, BatchIndividualItems, NumpyToTensor)
 DEFAULT_MODULE_TO_ENV_PIECES = (GetActions, TensorToNumpy, UnBatchToIndividualItems,
                                 RemoveSingleTsTimeRankFromBatch, NormalizeAndClipActions, ListifyDataForVectorEnv)
+# Modules whose exploration and inference outputs hold the actions, so RLlib's GetActions has
+# nothing to sample (PPO's and SAC's output distribution inputs instead and keep the stock pieces).
+MODULES_THAT_OUTPUT_ACTIONS = (SuccessorFeaturesTorchModule, DefaultDQNTorchRLModule)
 
 
 def acting_pipelines_apply(observation_space: gym.Space, action_space: gym.Space, module: RLModule,
@@ -68,7 +73,7 @@ def acting_pipelines_apply(observation_space: gym.Space, action_space: gym.Space
         and tuple(map(type, module_to_env_pieces)) == DEFAULT_MODULE_TO_ENV_PIECES
         and isinstance(observation_space, gym.spaces.Box)
         and isinstance(action_space, gym.spaces.Discrete)
-        and isinstance(module, SuccessorFeaturesTorchModule)
+        and isinstance(module, MODULES_THAT_OUTPUT_ACTIONS)
         and not module.is_stateful()
         and numpy_to_tensor._device in (None, "cpu", torch.device("cpu"))  # RLlib keeps the device private
     )

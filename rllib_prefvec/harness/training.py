@@ -18,6 +18,7 @@ import ray
 from ray import tune
 from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 
+from rllib_prefvec.algorithm.resumable_env_runner import ResumableEnvRunner
 from rllib_prefvec.harness.cluster import (check_cluster_address, cpus_per_env_runner, init_ray,
                                            sigterm_stops_like_ctrl_c)
 from rllib_prefvec.envs.time_limit import check_time_limit_mode
@@ -92,6 +93,9 @@ def build_algorithm_config(algo: str, settings: TrialSettings):
     (
         config.environment(register_tune_env(settings.env.gym_id, settings.env_error_dir), env_config=settings.env_config)
         .env_runners(
+            # Every RLlib algorithm samples with PrefVeC's runner: RLlib's episodes, resumed where
+            # they stood, without per-step connector telemetry (algorithm/resumable_env_runner.py).
+            env_runner_cls=ResumableEnvRunner,
             num_env_runners=settings.num_env_runners,
             num_cpus_per_env_runner=settings.num_cpus_per_env_runner,
             # libsumo corrupts under RLlib's in-process vectorisation (docs/design.md, "Other libraries' pitfalls"): one env each.
