@@ -64,10 +64,11 @@ def assert_same_episodes(ours, theirs):
         assert (mine.is_terminated, mine.is_truncated) == (stock.is_terminated, stock.is_truncated)
 
 
-@pytest.mark.parametrize("explore", [True, False], ids=["exploration", "gpi_inference"])
-def test_one_piece_each_way_gives_rllibs_episodes_and_no_connector_timers(explore):
-    stock, stock_episodes = sampled(SingleAgentEnvRunner, explore=explore)
-    ours, our_episodes = sampled(ResumableEnvRunner, explore=explore)
+@pytest.mark.parametrize("explore", [True, False], ids=["exploration", "inference"])
+@pytest.mark.parametrize("algo", ["prefvec_d", "dqn"])  # modules that output their actions (GPI, ε-greedy Q)
+def test_one_piece_each_way_gives_rllibs_episodes_and_no_connector_timers(algo, explore):
+    stock, stock_episodes = sampled(SingleAgentEnvRunner, explore=explore, algo=algo)
+    ours, our_episodes = sampled(ResumableEnvRunner, explore=explore, algo=algo)
     assert [type(c) for c in stock._env_to_module.connectors] == list(DEFAULT_ENV_TO_MODULE_PIECES)
     assert [type(c) for c in stock._module_to_env.connectors] == list(DEFAULT_MODULE_TO_ENV_PIECES)
     assert type(ours._env_to_module) is _UntimedEnvToModulePipeline
@@ -90,17 +91,6 @@ def test_a_users_own_connector_keeps_rllibs_pieces_around_it_untimed():
     assert PassThrough in pieces and pieces == [type(c) for c in stock._env_to_module.connectors]
     assert [type(c) for c in ours._module_to_env.connectors] == list(DEFAULT_MODULE_TO_ENV_PIECES)
     assert type(ours._env_to_module) is _UntimedEnvToModulePipeline
-    assert_same_episodes(our_episodes, stock_episodes)
-    stock.stop(), ours.stop()
-
-
-@pytest.mark.parametrize("explore", [True, False], ids=["epsilon_greedy", "greedy"])
-def test_rllib_dqn_samples_rllibs_episodes_with_one_piece_each_way(explore):
-    stock, stock_episodes = sampled(SingleAgentEnvRunner, explore=explore, algo="dqn")
-    ours, our_episodes = sampled(ResumableEnvRunner, explore=explore, algo="dqn")
-    assert [type(c) for c in ours._env_to_module.connectors] == [LatestObservationsToTensor]
-    assert [type(c) for c in ours._module_to_env.connectors] == [ModuleOutputsToNumpy]
-    assert len(stock_episodes) > 10
     assert_same_episodes(our_episodes, stock_episodes)
     stock.stop(), ours.stop()
 
