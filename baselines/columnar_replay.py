@@ -16,6 +16,10 @@ Both are RLlib's algorithms, learners, losses and RLModules unchanged. Two thing
 - **Checkpoints hold the replay buffer.** RLlib's new-stack ``Algorithm.get_state`` leaves it out
   (``store_buffer_in_checkpoints`` only reaches the old stack), so a resumed trial would start
   over from an empty buffer and a comparison stopped and resumed would not be the run it was.
+- **The buffer's draws follow the run's seed.** RLlib's episode buffers sample from an unseeded
+  generator (``EpisodeReplayBuffer.__init__``), so two DQN runs of one seed replayed different
+  transitions; here the generator is seeded from ``config.seed`` and kept in checkpoints, as
+  PrefVeC's is.
 """
 
 from __future__ import annotations
@@ -45,13 +49,14 @@ from ray.rllib.utils.metrics import (
     TIMERS,
 )
 from ray.rllib.utils.from_config import from_config
-from ray.rllib.utils.replay_buffers import ReplayBuffer
+from ray.rllib.utils.replay_buffers import EpisodeReplayBuffer, ReplayBuffer
 from ray.rllib.utils.replay_buffers.utils import update_priorities_in_episode_replay_buffer
 
 from rllib_prefvec.algorithm.columnar_replay_buffer import ColumnarPrioritizedEpisodeReplayBuffer
 from rllib_prefvec.constants import PHI
 
 REPLAY_BUFFER_STATE = "dqn_replay_buffer"
+REPLAY_RNG_STATE = "dqn_replay_buffer_rng"
 # The learner's batch: the buffer's rows without what only PrefVeC reads.
 _NOT_FOR_THE_LEARNER = (PHI,)
 
@@ -66,9 +71,13 @@ class ColumnarReplayTraining:
         """
         replay = config.get("replay_buffer_config") or {}
         if replay.get("type") != "PrioritizedEpisodeReplayBuffer" or replay.get("no_local_replay_buffer"):
-            return super()._create_local_replay_buffer_if_necessary(config)
-        return from_config(ReplayBuffer, {**replay, "type": ColumnarPrioritizedEpisodeReplayBuffer,
-                                          "metrics_num_episodes_for_smoothing": self.config.metrics_num_episodes_for_smoothing})
+            buffer = super()._create_local_replay_buffer_if_necessary(config)
+        else:
+            buffer = from_config(ReplayBuffer, {**replay, "type": ColumnarPrioritizedEpisodeReplayBuffer,
+                                                "metrics_num_episodes_for_smoothing": self.config.metrics_num_episodes_for_smoothing})
+        if isinstance(buffer, EpisodeReplayBuffer) and config.get("seed") is not None:
+            buffer.rng = np.random.default_rng(config.get("seed"))
+        return buffer
 
     def _uses_columnar_batches(self) -> bool:
         config = self.config
@@ -130,17 +139,21 @@ class ColumnarReplayTraining:
         state = super().get_state(*args, **kwargs)
         if self.local_replay_buffer is not None:
             state[REPLAY_BUFFER_STATE] = self.local_replay_buffer.get_state()
+            if isinstance(self.local_replay_buffer, EpisodeReplayBuffer):  # RLlib's state leaves the generator out
+                state[REPLAY_RNG_STATE] = self.local_replay_buffer.rng.bit_generator.state
         return state
 
     def set_state(self, state) -> None:
         super().set_state(state)
         if REPLAY_BUFFER_STATE in state and self.local_replay_buffer is not None:
             self.local_replay_buffer.set_state(state[REPLAY_BUFFER_STATE])
+        if REPLAY_RNG_STATE in state and isinstance(self.local_replay_buffer, EpisodeReplayBuffer):
+            self.local_replay_buffer.rng.bit_generator.state = state[REPLAY_RNG_STATE]
 
 
 class ColumnarReplayDQN(ColumnarReplayTraining, DQN):
-    """RLlib's DQN with columnar train batches and its replay buffer in checkpoints."""
+    """RLlib's DQN with columnar train batches, and its replay buffer seeded and in checkpoints."""
 
 
 class ColumnarReplaySAC(ColumnarReplayTraining, SAC):
-    """RLlib's SAC with columnar train batches and its replay buffer in checkpoints."""
+    """RLlib's SAC with columnar train batches, and its replay buffer seeded and in checkpoints."""

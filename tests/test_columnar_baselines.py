@@ -98,6 +98,32 @@ def test_training_learns_from_columnar_batches_and_a_checkpoint_restores_the_buf
         np.testing.assert_array_equal(copy._sum_segment.value[np.array(used) + copy._sum_segment.capacity],
                                       buffer._sum_segment.value[np.array(used) + buffer._sum_segment.capacity])
         assert len(set(buffer._sum_segment.value[np.array(used) + buffer._sum_segment.capacity].tolist())) > 1
+        assert copy.rng.bit_generator.state == buffer.rng.bit_generator.state  # the next draws too
     finally:
         algo.stop()
         restored.stop()
+
+
+@pytest.mark.integration
+@pytest.mark.single_core
+def test_two_dqn_runs_of_one_seed_replay_the_same_transitions_and_learn_the_same_weights(two_cpu_ray):
+    """RLlib's episode buffers draw from an unseeded generator; the baselines' follows the run's seed."""
+    import torch
+
+    def trained_weights(seed):
+        config = (DQNConfig(algo_class=ColumnarReplayDQN).environment(CHAIN_ID)
+                  .env_runners(num_env_runners=0, rollout_fragment_length=8)
+                  .training(train_batch_size_per_learner=32, num_steps_sampled_before_learning_starts=64, n_step=1,
+                            replay_buffer_config={"type": "PrioritizedEpisodeReplayBuffer", "capacity": 1000})
+                  .reporting(min_sample_timesteps_per_iteration=64).debugging(seed=seed))
+        algo = config.build_algo()
+        try:
+            for _ in range(4):
+                algo.train()
+            return [p.detach().clone() for p in algo.learner_group._learner.module[DEFAULT_MODULE_ID].parameters()]
+        finally:
+            algo.stop()
+
+    first, again, other = trained_weights(0), trained_weights(0), trained_weights(1)
+    assert all(torch.equal(a, b) for a, b in zip(first, again))
+    assert not all(torch.equal(a, b) for a, b in zip(first, other))
