@@ -14,9 +14,9 @@ ego-attention network (seed 0, 2026-12-18) the evaluation success stayed at 0.00
 10,505 episodes (0.20 / 0.13 at the last round). With the earlier MLP 64-32 (3 seeds, 2,000
 episodes, 2026-12-16): 0.00 success in nearly every round from ~750 episodes on, final 0.007 ± 0.009
 success and 0.067 ± 0.009 collisions.
-The paper's 90,000 episodes would take about
-3.2-4.0 h of sampling with 2 env runners plus more learning than PrefVeC's ~0.8 h on this 2-core
-machine (docs/cluster.md).
+In that pilot this DQN made 10,606 episodes while PrefVeC_D beside it made 17,726 (about 1.96
+episodes/s, docs/performance.md), so about 1.2 episodes/s: the paper's 90,000 episodes take about
+21 h per trial on this machine; docs/cluster.md projects a cluster.
 """
 
 import sys

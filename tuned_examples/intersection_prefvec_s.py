@@ -24,8 +24,10 @@ evaluation under w_T fell from 0.18-0.35 success at the end of the first task to
 8,020 episodes, in the second (w_collision -2): GPI follows the new task's successor features,
 which favour waiting. The earlier MLP 64-32 runs (3 seeds, 2,000 episodes, 2026-12-16) ended at
 0.040 ± 0.043 success and 0.160 ± 0.043 collisions.
-The paper's 90,000 episodes would take about 3.2-4.0 h of sampling with 2 env runners
-plus ~0.8 h of PrefVeC learning on this 2-core machine (docs/cluster.md).
+With the attention network a PrefVeC_D trial ran at about 1.96 episodes/s here (0 env runners,
+two trials on the 2 cores, 2026-12-18, docs/performance.md), and PrefVeC_S's trials keep pace with
+it, so the paper's 90,000 episodes take about 13 h per trial on this machine; docs/cluster.md
+projects a cluster.
 """
 
 import sys

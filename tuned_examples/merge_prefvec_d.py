@@ -19,9 +19,11 @@ How to run (the paper's budget is 300,000 episodes, 3 seeds):
 Results to expect (docs/results-merge.md, 3 seeds, 1,000 episodes, 2026-12-16): not yet the paper's.
 At 1,000 episodes (0.33 % of the paper's budget, ~167 per task) the evaluation under w_T ends at
 0.040 ± 0.057 success and 0.020 ± 0.028 collisions: it rarely collides and rarely finishes. Its
-dynamic curricula stay flat (w_collision -4.4 to -7.1 before w_T). The paper's 300,000 episodes
-would take 7.5-9.7 h of sampling with 2 env runners plus ~2.5 h of PrefVeC learning here
-(docs/cluster.md).
+dynamic curricula stay flat (w_collision -4.4 to -7.1 before w_T). At 10,000 episodes and
+w_collision -1e6 (seed 0, 2026-12-22) it ends at 0.02 / 0.00: GPI waits on the ramp, below its
+first head alone (0.38 / 0.02), because the 1e6 collision term ranks the actions. That trial took
+46.4 min on one core, so the paper's 300,000 episodes take about a day per trial on this machine;
+docs/cluster.md projects a cluster.
 """
 
 import sys

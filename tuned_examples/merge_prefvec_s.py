@@ -19,9 +19,9 @@ How to run (the paper's budget is 300,000 episodes, 3 seeds):
 
 Results to expect (docs/results-merge.md, 3 seeds, 1,000 episodes, 2026-12-16): not yet the paper's.
 At 1,000 episodes (0.33 % of the paper's budget, ~167 per task of the static list) the evaluation
-under w_T ends at 0.107 ± 0.047 success and 0.080 ± 0.043 collisions. The paper's 300,000 episodes
-would take 7.5-9.7 h of sampling with 2 env runners plus ~2.5 h of PrefVeC learning here
-(docs/cluster.md).
+under w_T ends at 0.107 ± 0.047 success and 0.080 ± 0.043 collisions. A PrefVeC_D trial of 10,000
+episodes took 46.4 min on one core here (2026-12-22), so the paper's 300,000 episodes take about a
+day per trial on this machine; docs/cluster.md projects a cluster.
 """
 
 import sys
