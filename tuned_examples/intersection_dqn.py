@@ -14,9 +14,9 @@ ego-attention network (seed 0, 2026-12-18) the evaluation success stayed at 0.00
 10,505 episodes (0.20 / 0.13 at the last round). With the earlier MLP 64-32 (3 seeds, 2,000
 episodes, 2026-12-16): 0.00 success in nearly every round from ~750 episodes on, final 0.007 ± 0.009
 success and 0.067 ± 0.009 collisions.
-In that pilot this DQN made 10,606 episodes while PrefVeC_D beside it made 17,726 (about 1.96
-episodes/s, docs/performance.md), so about 1.2 episodes/s: the paper's 90,000 episodes take about
-21 h per trial on this machine; docs/cluster.md projects a cluster.
+In that pilot this DQN made 10,606 episodes in 14,095 s of Tune time (0 env runners, two trials
+on the 2 cores), about 0.75 episodes/s, so the paper's 90,000 episodes take about 33 h per trial
+on this machine; docs/cluster.md projects a cluster.
 """
 
 import sys
