@@ -27,6 +27,7 @@ from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
 from baselines.columnar_replay import ColumnarReplayDQN, ColumnarReplaySAC
+from baselines.sac_learner import CheckpointedAlphaSACTorchLearner
 from rllib_prefvec.harness.registry import check_baseline_preset
 
 # The paper's network for every algorithm: MLP 64-32, then a linear layer to the outputs.
@@ -192,6 +193,7 @@ def sac_config(settings) -> SACConfig:
                 # RLlib's replay ratio counts the total batch over all learners.
                 training_intensity=training_intensity_for(RLLIB_24_SAC_UPDATES_PER_ENV_STEP, settings.num_env_runners,
                                                           batch_size=RLLIB_24_SAC_TRAINING["train_batch_size_per_learner"]),
+                learner_class=CheckpointedAlphaSACTorchLearner,  # RLlib's leaves α out of checkpoints
             )
             # 8-step fragments with the same update-to-step ratio as 2.4's 1-step fragments: the
             # ratio is what learning depends on, and 1-step fragments cost a training step per env step.
@@ -213,6 +215,7 @@ def sac_config(settings) -> SACConfig:
             num_steps_sampled_before_learning_starts=10 * PAPER_BATCH_SIZE,
             n_step=1,
             replay_buffer_config=paper_replay_buffer(),
+            learner_class=CheckpointedAlphaSACTorchLearner,
         )
         .env_runners(rollout_fragment_length=ROLLOUT_FRAGMENT_LENGTH)
         .reporting(min_sample_timesteps_per_iteration=MIN_STEPS_PER_ITERATION)

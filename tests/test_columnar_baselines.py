@@ -127,3 +127,42 @@ def test_two_dqn_runs_of_one_seed_replay_the_same_transitions_and_learn_the_same
     first, again, other = trained_weights(0), trained_weights(0), trained_weights(1)
     assert all(torch.equal(a, b) for a, b in zip(first, again))
     assert not all(torch.equal(a, b) for a, b in zip(first, other))
+
+
+@pytest.mark.integration
+@pytest.mark.single_core
+def test_a_restored_sac_keeps_its_entropy_temperature(two_cpu_ray):
+    """RLlib's SAC learner leaves log α out of its state; a restored run would restart at α = 1."""
+    import torch
+
+    from baselines.sac_learner import CheckpointedAlphaSACTorchLearner
+
+    config = (SACConfig(algo_class=ColumnarReplaySAC).environment(CHAIN_ID)
+              .env_runners(num_env_runners=0, rollout_fragment_length=8)
+              .training(train_batch_size_per_learner=32, num_steps_sampled_before_learning_starts=64, n_step=1,
+                        replay_buffer_config={"type": "PrioritizedEpisodeReplayBuffer", "capacity": 1000},
+                        learner_class=CheckpointedAlphaSACTorchLearner)
+              .reporting(min_sample_timesteps_per_iteration=64).debugging(seed=0))
+    algo, restored = config.build_algo(), config.build_algo()
+    try:
+        for _ in range(4):
+            algo.train()
+        trained = algo.learner_group._learner.curr_log_alpha[DEFAULT_MODULE_ID].detach().clone()
+        assert float(trained) != 0.0  # it moved from log(initial_alpha = 1)
+        restored.set_state(algo.get_state())
+        learner = restored.learner_group._learner
+        assert torch.equal(learner.curr_log_alpha[DEFAULT_MODULE_ID], trained)
+        optimized = [p for optimizer in learner._named_optimizers.values() for group in optimizer.param_groups
+                     for p in group["params"]]
+        assert any(p is learner.curr_log_alpha[DEFAULT_MODULE_ID] for p in optimized)  # still the tensor α's Adam steps
+    finally:
+        algo.stop()
+        restored.stop()
+
+
+@pytest.mark.parametrize("baselines", ["matched", "paper"])
+def test_both_sac_presets_use_the_learner_that_checkpoints_alpha(baselines):
+    from baselines.sac_learner import CheckpointedAlphaSACTorchLearner
+
+    assert sac_config(TrialSettings(env=ENVS["gridworld"], episodes=10, baselines=baselines)).learner_class \
+        is CheckpointedAlphaSACTorchLearner
