@@ -2,8 +2,9 @@
 
 ``prefvec train --env gridworld --algo dqn --episodes 2000`` runs one Tune experiment;
 ``prefvec compare --env gridworld --algos prefvec_d,dqn --seeds 3 --episodes 3000`` runs several
-algorithms x seeds as one; ``prefvec report`` tabulates and plots a comparison, and ``prefvec
-evaluate CHECKPOINT --w -1000,1`` runs a trained PrefVeC library under any preference. Arguments
+algorithms x seeds as one; ``prefvec report`` tabulates and plots a comparison, ``prefvec archive``
+keeps the little of it a report needs, and ``prefvec evaluate CHECKPOINT --w -1000,1`` runs a
+trained PrefVeC library under any preference. Arguments
 are checked against the registries before Ray is imported, so a typo costs milliseconds.
 Exit codes: 0 done, 1 the trial failed, 2 bad input.
 """
@@ -119,6 +120,11 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--out", default=None,
                         help="output folder (default: <experiment>/report; needed for several experiments)")
 
+    archive = commands.add_parser("archive", help="a small copy of experiments' finished trials, for `prefvec report`")
+    archive.add_argument("experiment", nargs="+", help="experiment folders `prefvec compare` printed")
+    archive.add_argument("--out", required=True,
+                         help="the archive folder (new, or an archive to add the trials not yet in it to)")
+
     evaluate = commands.add_parser("evaluate", help="run a trained PrefVeC library under any preference w (GPE + GPI)")
     evaluate.add_argument("checkpoint", help="a PrefVeC checkpoint folder, or the trial folder holding it")
     evaluate.add_argument("--w", action="append", type=_preference, default=None,
@@ -170,6 +176,22 @@ def _report(args: argparse.Namespace) -> int:
         if path.suffix == ".md":
             print(path.read_text())
     print("prefvec report: wrote " + ", ".join(str(path) for path in written))
+    return EXIT_OK
+
+
+def _archive(args: argparse.Namespace) -> int:
+    from rllib_prefvec.harness.archive import archive_experiments
+
+    try:
+        written, unfinished = archive_experiments(args.experiment, args.out)
+    except (ValueError, FileNotFoundError, NotADirectoryError) as error:
+        print(f"prefvec archive: error: {error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    for trial in unfinished:
+        print(f"prefvec archive: left behind {trial.algo} seed {trial.seed} on {trial.env}: "
+              f"unfinished at {trial.episodes_reached:,} episodes")
+    print(f"prefvec archive: wrote {len(written)} trials to {args.out}"
+          + "".join(f"\n  {path.name}" for path in written))
     return EXIT_OK
 
 
@@ -326,6 +348,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _compare(args)
     if args.command == "report":
         return _report(args)
+    if args.command == "archive":
+        return _archive(args)
     if args.command == "evaluate":
         return _evaluate(args)
     raise AssertionError(f"unhandled command {args.command}")

@@ -42,6 +42,7 @@ class Trial:
     settings: dict = field(default_factory=dict)  # the params of SAME_SETTINGS the trial was started with
     episodes_reached: int = 0
     finished: bool = True  # reached its budget (or OmniSafe ended it on its step budget); True if unknown
+    folder: Path | None = None  # where it was read from
 
 
 def load_trials(experiment_dir: str | Path) -> list[Trial]:
@@ -68,7 +69,7 @@ def load_trials(experiment_dir: str | Path) -> list[Trial]:
         ended_by_omnisafe = bool(progress["omnisafe/finished"].iloc[-1]) if "omnisafe/finished" in progress else False
         finished = target is None or reached >= int(target) or ended_by_omnisafe
         trials.append(Trial(params["env"], algo, int(params["seed"]), progress, evaluation_rounds(progress),
-                            settings, reached, finished))
+                            settings, reached, finished, trial_dir))
     if not trials:
         raise ValueError(f"{experiment_dir} holds no comparison trials with results "
                          "(expected the folder `prefvec compare` printed)")
@@ -306,23 +307,30 @@ def plot_replay_share(table: pd.DataFrame, env: str, path: Path, feature: str = 
 def load_experiments(experiment_dirs: list[str | Path]) -> list[Trial]:
     """The trials of several experiments as one set, e.g. seed 0 from one and seeds 1-2 from another.
 
-    A trial (env, algorithm, seed) found in two of them is refused: averaging it twice would weigh it
-    double; so are seeds of one algorithm run with different ``SAME_SETTINGS`` (budget, env options, ...).
+    Checked as ``check_reported_together`` says.
+    """
+    return check_reported_together([(trial, d) for d in experiment_dirs for trial in load_trials(d)])
+
+
+def check_reported_together(trials_and_origins: list[tuple[Trial, str | Path]]) -> list[Trial]:
+    """The trials, if they can be one report; each comes with the experiment folder it was read from.
+
+    A trial (env, algorithm, seed) found in two experiments is refused: averaging it twice would weigh
+    it double; so are seeds of one algorithm run with different ``SAME_SETTINGS`` (budget, env options, ...).
     """
     trials, origin, row_settings = [], {}, {}
-    for experiment_dir in experiment_dirs:
-        for trial in load_trials(experiment_dir):
-            key = (trial.env, trial.algo, trial.seed)
-            if key in origin:
-                raise ValueError(f"{trial.algo} seed {trial.seed} on {trial.env} is in both {origin[key]} and "
-                                 f"{experiment_dir}: report each trial once")
-            origin[key] = experiment_dir
-            first = row_settings.setdefault((trial.env, trial.algo), (trial.settings, experiment_dir))
-            differing = sorted(name for name in SAME_SETTINGS if trial.settings.get(name) != first[0].get(name))
-            if differing:
-                raise ValueError(f"{trial.algo} on {trial.env} ran with other {', '.join(differing)} in "
-                                 f"{experiment_dir} than in {first[1]}: one row averages seeds that ran alike")
-            trials.append(trial)
+    for trial, experiment_dir in trials_and_origins:
+        key = (trial.env, trial.algo, trial.seed)
+        if key in origin:
+            raise ValueError(f"{trial.algo} seed {trial.seed} on {trial.env} is in both {origin[key]} and "
+                             f"{experiment_dir}: report each trial once")
+        origin[key] = experiment_dir
+        first = row_settings.setdefault((trial.env, trial.algo), (trial.settings, experiment_dir))
+        differing = sorted(name for name in SAME_SETTINGS if trial.settings.get(name) != first[0].get(name))
+        if differing:
+            raise ValueError(f"{trial.algo} on {trial.env} ran with other {', '.join(differing)} in "
+                             f"{experiment_dir} than in {first[1]}: one row averages seeds that ran alike")
+        trials.append(trial)
     return trials
 
 
