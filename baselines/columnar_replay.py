@@ -1,6 +1,6 @@
 """RLlib's DQN and SAC with their replay batches drawn as columns, and their buffers in checkpoints.
 
-Both are RLlib's algorithms, learners, losses and RLModules unchanged. Two things differ:
+Both are RLlib's algorithms, learners, losses and RLModules unchanged. What differs:
 
 - **Where a train batch comes from.** RLlib's new-stack ``PrioritizedEpisodeReplayBuffer.sample``
   builds one ``SingleAgentEpisode`` per drawn transition and the learner connector turns those
@@ -20,6 +20,7 @@ Both are RLlib's algorithms, learners, losses and RLModules unchanged. Two thing
   generator (``EpisodeReplayBuffer.__init__``), so two DQN runs of one seed replayed different
   transitions; here the generator is seeded from ``config.seed`` and kept in checkpoints, as
   PrefVeC's is.
+- **Non-finite TD errors fail the step** before they become priorities (``check_td_errors_finite``).
 """
 
 from __future__ import annotations
@@ -118,6 +119,7 @@ class ColumnarReplayTraining:
                 td_errors = {module_id: {TD_ERROR_KEY: np.concatenate([np.ravel(v) for v in values])}
                              for module_id, values in td_errors.items()}
                 self.metrics.aggregate(learner_results, key=LEARNER_RESULTS)
+            check_td_errors_finite(td_errors, env_steps)
             with self.metrics.log_time((TIMERS, REPLAY_BUFFER_UPDATE_PRIOS_TIMER)):
                 update_priorities_in_episode_replay_buffer(replay_buffer=self.local_replay_buffer, td_errors=td_errors)
         with self.metrics.log_time((TIMERS, SYNCH_WORKER_WEIGHTS_TIMER)):
@@ -149,6 +151,23 @@ class ColumnarReplayTraining:
             self.local_replay_buffer.set_state(state[REPLAY_BUFFER_STATE])
         if REPLAY_RNG_STATE in state and isinstance(self.local_replay_buffer, EpisodeReplayBuffer):
             self.local_replay_buffer.rng.bit_generator.state = state[REPLAY_RNG_STATE]
+
+
+def check_td_errors_finite(td_errors: dict, env_steps: int) -> None:
+    """Fail the trial when an update's TD errors hold NaN or inf, before they become priorities.
+
+    A NaN priority poisons the buffer's sum tree: the next draws land past its filled part and fail
+    far from the cause (seen: an ``IndexError`` in ``sample_transitions`` after a SAC diverged).
+
+    Raises:
+        FloatingPointError: naming the module, how many errors and the env step.
+    """
+    for module_id, errors in td_errors.items():
+        bad = ~np.isfinite(errors[TD_ERROR_KEY])
+        if bad.any():
+            raise FloatingPointError(
+                f"{module_id}: {int(bad.sum())} of {bad.size} TD errors are NaN or inf at env step {env_steps:,}: "
+                "the learner diverged (its loss went non-finite), and as replay priorities they would corrupt the buffer")
 
 
 class ColumnarReplayDQN(ColumnarReplayTraining, DQN):

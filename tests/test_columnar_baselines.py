@@ -131,6 +131,34 @@ def test_two_dqn_runs_of_one_seed_replay_the_same_transitions_and_learn_the_same
 
 @pytest.mark.integration
 @pytest.mark.single_core
+def test_a_diverged_learner_fails_the_step_before_its_td_errors_reach_the_priorities(two_cpu_ray):
+    # SAC, because RLlib's DQN loss turns NaN Q-values into 0 (`nan_to_num`) before its TD errors.
+    config = (SACConfig(algo_class=ColumnarReplaySAC).environment(CHAIN_ID)
+              .env_runners(num_env_runners=0, rollout_fragment_length=8)
+              .training(train_batch_size_per_learner=32, num_steps_sampled_before_learning_starts=64, n_step=1,
+                        replay_buffer_config={"type": "PrioritizedEpisodeReplayBuffer", "capacity": 1000})
+              .reporting(min_sample_timesteps_per_iteration=64).debugging(seed=0))
+    algo = config.build_algo()
+    try:
+        for _ in range(2):
+            algo.train()
+        buffer = algo.local_replay_buffer
+        used = np.array(sorted(buffer._tree_idx_to_sample_idx)) + buffer._sum_segment.capacity
+        priorities = buffer._sum_segment.value[used].copy()
+        assert np.isfinite(priorities).all() and len(set(priorities.tolist())) > 1  # it has been learning
+        # As after a diverged update: every weight NaN (the env runner keeps its copy until the step's end).
+        weights = algo.learner_group.get_weights()
+        algo.learner_group.set_weights({module_id: {name: np.full_like(value, np.nan) for name, value in state.items()}
+                                        for module_id, state in weights.items()})
+        with pytest.raises(FloatingPointError, match=r"default_policy: 32 of 32 TD errors are NaN or inf at env step"):
+            algo.training_step()
+        np.testing.assert_array_equal(buffer._sum_segment.value[used], priorities)  # no NaN reached them
+    finally:
+        algo.stop()
+
+
+@pytest.mark.integration
+@pytest.mark.single_core
 def test_a_restored_sac_keeps_its_entropy_temperature(two_cpu_ray):
     """RLlib's SAC learner leaves log α out of its state; a restored run would restart at α = 1."""
     import torch
