@@ -25,8 +25,8 @@ def ray_starts(monkeypatch) -> list:
     """
     calls = []
 
-    def refuse(address):
-        calls.append(address)
+    def refuse(address, num_cpus=None):
+        calls.append(address if num_cpus is None else (address, num_cpus))
         raise RuntimeError("the CLI started Ray before refusing the input")
 
     for module in ("rllib_prefvec.harness.training", "rllib_prefvec.harness.compare"):
@@ -57,6 +57,9 @@ def run_cli(argv) -> int:
          "--num-learners 2 with prefvec_d: PrefVeC trains on one learner"),
         (["--env", "gridworld", "--algo", "dqn", "--episodes", "10", "--storage", "/proc/no/such"],
          "--storage /proc/no/such: cannot create this folder"),
+        (["--env", "gridworld", "--algo", "dqn", "--episodes", "10", "--num-cpus", "0"], "expected a positive integer, got 0"),
+        (["--env", "gridworld", "--algo", "dqn", "--episodes", "10", "--num-cpus", "1", "--address", "127.0.0.1:PORT"],
+         "--num-cpus sizes the local Ray this command starts; a cluster at --address has its own CPUs"),
         (["--env", "gridworld", "--algo", "dqn", "--episodes", "10", "--time-limit", "bootstrap"],
          "argument --time-limit: invalid choice: 'bootstrap' (choose from 'terminal', 'truncate')"),
     ],
@@ -68,6 +71,24 @@ def test_bad_input_exits_2_with_one_line_before_ray_starts(args, message, capsys
     assert message in err
     assert len(err.strip().splitlines()) == 1
     assert ray_starts == []
+
+
+@pytest.mark.parametrize("command", [["train", "--algo", "dqn"], ["compare", "--algos", "dqn,cpo", "--seeds", "1"],
+                                     ["train", "--algo", "cpo"]])
+def test_num_cpus_sizes_the_local_ray(command, tmp_path, ray_starts):
+    with pytest.raises(RuntimeError, match="started Ray"):  # the fixture's stand-in for Ray's start
+        run_cli([*command, "--env", "gridworld", "--episodes", "10", "--num-cpus", "1", "--storage", str(tmp_path)])
+    assert ray_starts == [(None, 1)]
+
+
+@pytest.mark.integration
+@pytest.mark.single_core
+def test_a_local_ray_started_with_num_cpus_has_that_many():
+    probe = ("import ray; from rllib_prefvec.harness.cluster import init_ray; init_ray(None, 1); "
+             "print(ray.cluster_resources()['CPU']); ray.shutdown()")
+    completed = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert completed.returncode == 0, completed.stderr
+    assert completed.stdout.strip().splitlines()[-1] == "1.0"
 
 
 def test_console_script_reports_bad_input_without_importing_ray():

@@ -17,7 +17,7 @@ from typing import Sequence
 
 from rllib_prefvec.harness.arguments import (check_env_settings, check_num_learners, check_omnisafe_settings,
                                              check_storage, non_negative_int, parse_settings, positive_int)
-from rllib_prefvec.harness.cluster import check_cluster_address
+from rllib_prefvec.harness.cluster import check_cluster_address, check_num_cpus
 from rllib_prefvec.envs.time_limit import TIME_LIMIT_MODES
 from rllib_prefvec.harness.registry import ALGORITHMS, BASELINE_PRESETS, ENVS, get_algorithm, get_env
 
@@ -27,6 +27,9 @@ DEFAULT_STORAGE = "prefvec_results"
 
 def _add_trial_options(parser: argparse.ArgumentParser) -> None:
     """The options ``train`` and ``compare`` share for each trial."""
+    parser.add_argument("--num-cpus", type=positive_int, default=None,
+                        help="logical CPUs of the local Ray this command starts (default: this machine's); "
+                             "trials run as many at once as they allow, e.g. 1 beside another run on 2 cores")
     parser.add_argument("--num-learners", type=non_negative_int, default=0,
                         help="RLlib learner processes per trial (default 0: learn in the trial's process); "
                              "PrefVeC takes 0 or 1")
@@ -214,6 +217,7 @@ def _compare(args: argparse.Namespace) -> int:
         from rllib_prefvec.harness.compare import check_rllib_settings
 
         check_rllib_settings(args.env, algos, args.episodes, args.baselines, rllib_settings)
+        check_num_cpus(args.num_cpus, args.address)
         if args.address is not None:
             check_cluster_address(args.address)
     except (ValueError, ConnectionError) as error:
@@ -230,7 +234,7 @@ def _compare(args: argparse.Namespace) -> int:
     try:
         outcome = run_comparison(
             env=args.env, algos=algos, seeds=seeds, episodes=args.episodes,
-            storage=args.storage, num_env_runners=args.num_env_runners, address=args.address,
+            storage=args.storage, num_env_runners=args.num_env_runners, address=args.address, num_cpus=args.num_cpus,
             eval_interval_episodes=args.eval_interval, eval_episodes=args.eval_episodes, resume=args.resume,
             time_limit=args.time_limit, stop_at_episodes=args.stop_at, num_learners=args.num_learners,
             prefvec_training=training, prefvec_curriculum=curriculum, baselines=args.baselines,
@@ -262,7 +266,7 @@ def _train_through_compare(args: argparse.Namespace) -> int:
           f"seed {args.seed}", flush=True)
     try:
         outcome = run_comparison(env=args.env, algos=[args.algo], seeds=[args.seed], episodes=args.episodes,
-                                 storage=args.storage, address=args.address,
+                                 storage=args.storage, address=args.address, num_cpus=args.num_cpus,
                                  eval_interval_episodes=args.eval_interval, eval_episodes=args.eval_episodes,
                                  time_limit=args.time_limit, baselines=args.baselines,
                                  env_options=parse_settings(args.env_set, "--env-set"))
@@ -282,6 +286,7 @@ def _train(args: argparse.Namespace) -> int:
         check_storage(args.storage)
         check_num_learners([args.algo], args.num_learners)
         check_env_settings(args)
+        check_num_cpus(args.num_cpus, args.address)
         if args.address is not None:
             check_cluster_address(args.address)
     except (ValueError, ConnectionError) as error:
@@ -303,6 +308,7 @@ def _train(args: argparse.Namespace) -> int:
             num_env_runners=args.num_env_runners,
             storage=args.storage,
             address=args.address,
+            num_cpus=args.num_cpus,
             eval_interval_episodes=args.eval_interval,
             eval_episodes=args.eval_episodes,
             time_limit=args.time_limit,

@@ -78,8 +78,8 @@ def cpus_per_env_runner(cluster_cpus: float, num_env_runners: int) -> float:
     return max(0.01, min(1.0, (cluster_cpus - 1.0) / num_env_runners))
 
 
-def init_ray(address: str | None) -> bool:
-    """Start a local Ray with this machine's CPUs, or connect to ``address``.
+def init_ray(address: str | None, num_cpus: int | None = None) -> bool:
+    """Start a local Ray with ``num_cpus`` logical CPUs (default: this machine's), or connect to ``address``.
 
     Raises ConnectionError (one line) when the cluster at ``address`` refuses this machine's token.
 
@@ -91,7 +91,7 @@ def init_ray(address: str | None) -> bool:
     if ray.is_initialized():
         return False
     if address is None:
-        ray.init(num_cpus=os.cpu_count(), include_dashboard=False)
+        ray.init(num_cpus=num_cpus or os.cpu_count(), include_dashboard=False)
         return True
     try:
         ray.init(address=address)
@@ -120,3 +120,13 @@ def sigterm_stops_like_ctrl_c() -> Iterator[None]:
     finally:
         # None: the handler was set outside Python (Ray's, which only logs and dies).
         signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
+
+
+def check_num_cpus(num_cpus: int | None, address: str | None) -> None:
+    """Raise ValueError unless ``num_cpus`` is None or a positive count for a local Ray (no ``address``)."""
+    if num_cpus is None:
+        return
+    if num_cpus < 1:
+        raise ValueError(f"num_cpus must be a positive integer; got {num_cpus}")
+    if address is not None:
+        raise ValueError("--num-cpus sizes the local Ray this command starts; a cluster at --address has its own CPUs")

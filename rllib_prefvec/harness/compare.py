@@ -23,7 +23,7 @@ from rllib_prefvec.constants import REPLAY
 from rllib_prefvec.envs.time_limit import check_time_limit_mode
 from rllib_prefvec.harness.checkpoints import (CHECKPOINTS_KEPT, EPISODES_FILE, restore_newest_complete,
                                                save_trial)
-from rllib_prefvec.harness.cluster import (check_cluster_address, cpus_per_env_runner, init_ray,
+from rllib_prefvec.harness.cluster import (check_cluster_address, check_num_cpus, cpus_per_env_runner, init_ray,
                                            sigterm_stops_like_ctrl_c)
 from rllib_prefvec.algorithm.variants import check_static_curriculum
 from rllib_prefvec.envs.user_envs import check_env_options
@@ -239,6 +239,7 @@ def run_comparison(
     storage: str | Path,
     num_env_runners: int = 0,
     address: str | None = None,
+    num_cpus: int | None = None,
     eval_interval_episodes: int | None = None,
     eval_episodes: int | None = None,
     resume: bool = False,
@@ -263,6 +264,7 @@ def run_comparison(
         storage: Tune storage directory; the experiment is a ``compare_<env>_<time>`` folder inside.
         num_env_runners: remote env runners per trial.
         address: Ray cluster address; None starts a local Ray with this machine's CPUs.
+        num_cpus: the local Ray's logical CPUs instead (Tune runs as many trials at once as they allow).
         eval_interval_episodes: evaluation interval; default the env's (capped at the budget).
         eval_episodes: episodes per evaluation; default the env's.
         resume: continue the newest interrupted comparison of ``env`` in ``storage``; finished
@@ -320,12 +322,13 @@ def run_comparison(
             raise ValueError(f"--resume: no comparison of {env!r} to continue in {storage_path}")
         raise ValueError(f"--resume: no comparison of {env!r} in {storage_path} was started with these settings; the "
                          f"newest, {newest.name}, was started with {experiment_settings(newest)}: repeat its command")
+    check_num_cpus(num_cpus, address)
     if address is not None:
         check_cluster_address(address)
     if continuing:  # every check passed: the experiment now runs to the new --stop-at
         Path(previous, STOP_AT_FILE).write_text(json.dumps({"stop_at_episodes": wanted["stop_at_episodes"]}))
 
-    started_ray = init_ray(address)
+    started_ray = init_ray(address, num_cpus)
     try:
         if previous is not None:
             again, skip = tune.ResumeConfig.ResumeType.RESUME, tune.ResumeConfig.ResumeType.SKIP

@@ -19,7 +19,7 @@ from ray import tune
 from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 
 from rllib_prefvec.algorithm.resumable_env_runner import ResumableEnvRunner
-from rllib_prefvec.harness.cluster import (check_cluster_address, cpus_per_env_runner, init_ray,
+from rllib_prefvec.harness.cluster import (check_cluster_address, check_num_cpus, cpus_per_env_runner, init_ray,
                                            sigterm_stops_like_ctrl_c)
 from rllib_prefvec.envs.time_limit import check_time_limit_mode
 from rllib_prefvec.envs.tune_registration import read_env_errors, register_tune_env
@@ -174,6 +174,7 @@ def run_training(
     num_env_runners: int = 0,
     storage: str | Path,
     address: str | None = None,
+    num_cpus: int | None = None,
     eval_interval_episodes: int | None = None,
     eval_episodes: int | None = None,
     training_overrides: dict[str, Any] | None = None,
@@ -195,6 +196,7 @@ def run_training(
         num_env_runners: remote env runners.
         storage: Tune storage directory; the experiment is a new folder inside it.
         address: Ray cluster address; None starts a local Ray with this machine's CPUs.
+        num_cpus: the local Ray's logical CPUs instead (Tune runs as many trials at once as they allow).
         eval_interval_episodes: evaluation interval; default the env's (capped at the budget).
         eval_episodes: episodes per evaluation; default the env's.
         training_overrides: keyword arguments for the algorithm config's ``.training()`` on top of
@@ -222,10 +224,11 @@ def run_training(
     stop_at = stop_episodes or episodes
     if num_env_runners < 0:
         raise ValueError(f"num_env_runners must be >= 0; got {num_env_runners}")
+    check_num_cpus(num_cpus, address)
     if address is not None:
         check_cluster_address(address)
 
-    started_ray = init_ray(address)
+    started_ray = init_ray(address, num_cpus)
     try:
         storage_path = Path(storage).expanduser().resolve()
         name = f"train_{folder_name(env)}_{algo}_seed{seed}_{time.strftime('%Y%m%d-%H%M%S')}"
