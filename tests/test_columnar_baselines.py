@@ -27,6 +27,15 @@ def filled_buffer(seed: int) -> ColumnarPrioritizedEpisodeReplayBuffer:
     return buffer
 
 
+def small_chain_config(config_class, algo_class, seed=0, **training):
+    """A few-second DQN/SAC on the chain env: 64 steps before learning, batches of 32, a prioritized buffer."""
+    return (config_class(algo_class=algo_class).environment(CHAIN_ID)
+            .env_runners(num_env_runners=0, rollout_fragment_length=8)
+            .training(train_batch_size_per_learner=32, num_steps_sampled_before_learning_starts=64, n_step=1,
+                      replay_buffer_config={"type": "PrioritizedEpisodeReplayBuffer", "capacity": 1000}, **training)
+            .reporting(min_sample_timesteps_per_iteration=64).debugging(seed=seed))
+
+
 @pytest.mark.parametrize("config_class, algo_class", [(DQNConfig, ColumnarReplayDQN), (SACConfig, ColumnarReplaySAC)])
 def test_a_columnar_batch_is_what_rllibs_learner_connector_builds_from_the_same_draws(config_class, algo_class):
     config = (config_class(algo_class=algo_class).environment(CHAIN_ID)
@@ -73,11 +82,7 @@ def test_training_learns_from_columnar_batches_and_a_checkpoint_restores_the_buf
                                                                                      two_cpu_ray):
     import torch
 
-    config = (config_class(algo_class=algo_class).environment(CHAIN_ID)
-              .env_runners(num_env_runners=0, rollout_fragment_length=8)
-              .training(train_batch_size_per_learner=32, num_steps_sampled_before_learning_starts=64, n_step=1,
-                        replay_buffer_config={"type": "PrioritizedEpisodeReplayBuffer", "capacity": 1000})
-              .reporting(min_sample_timesteps_per_iteration=64).debugging(seed=0))
+    config = small_chain_config(config_class, algo_class)
     algo = config.build_algo()
     restored = config.build_algo()
     try:
@@ -111,11 +116,7 @@ def test_two_dqn_runs_of_one_seed_replay_the_same_transitions_and_learn_the_same
     import torch
 
     def trained_weights(seed):
-        config = (DQNConfig(algo_class=ColumnarReplayDQN).environment(CHAIN_ID)
-                  .env_runners(num_env_runners=0, rollout_fragment_length=8)
-                  .training(train_batch_size_per_learner=32, num_steps_sampled_before_learning_starts=64, n_step=1,
-                            replay_buffer_config={"type": "PrioritizedEpisodeReplayBuffer", "capacity": 1000})
-                  .reporting(min_sample_timesteps_per_iteration=64).debugging(seed=seed))
+        config = small_chain_config(DQNConfig, ColumnarReplayDQN, seed=seed)
         algo = config.build_algo()
         try:
             for _ in range(4):
@@ -133,11 +134,7 @@ def test_two_dqn_runs_of_one_seed_replay_the_same_transitions_and_learn_the_same
 @pytest.mark.single_core
 def test_a_diverged_learner_fails_the_step_before_its_td_errors_reach_the_priorities(two_cpu_ray):
     # SAC, because RLlib's DQN loss turns NaN Q-values into 0 (`nan_to_num`) before its TD errors.
-    config = (SACConfig(algo_class=ColumnarReplaySAC).environment(CHAIN_ID)
-              .env_runners(num_env_runners=0, rollout_fragment_length=8)
-              .training(train_batch_size_per_learner=32, num_steps_sampled_before_learning_starts=64, n_step=1,
-                        replay_buffer_config={"type": "PrioritizedEpisodeReplayBuffer", "capacity": 1000})
-              .reporting(min_sample_timesteps_per_iteration=64).debugging(seed=0))
+    config = small_chain_config(SACConfig, ColumnarReplaySAC)
     algo = config.build_algo()
     try:
         for _ in range(2):
@@ -165,12 +162,7 @@ def test_a_restored_sac_keeps_its_entropy_temperature(two_cpu_ray):
 
     from baselines.sac_learner import CheckpointedAlphaSACTorchLearner
 
-    config = (SACConfig(algo_class=ColumnarReplaySAC).environment(CHAIN_ID)
-              .env_runners(num_env_runners=0, rollout_fragment_length=8)
-              .training(train_batch_size_per_learner=32, num_steps_sampled_before_learning_starts=64, n_step=1,
-                        replay_buffer_config={"type": "PrioritizedEpisodeReplayBuffer", "capacity": 1000},
-                        learner_class=CheckpointedAlphaSACTorchLearner)
-              .reporting(min_sample_timesteps_per_iteration=64).debugging(seed=0))
+    config = small_chain_config(SACConfig, ColumnarReplaySAC, learner_class=CheckpointedAlphaSACTorchLearner)
     algo, restored = config.build_algo(), config.build_algo()
     try:
         for _ in range(4):
