@@ -84,3 +84,12 @@ def test_the_command_archives_and_refuses_seeds_that_ran_otherwise(experiment, t
     capsys.readouterr()
     assert main(["archive", str(other), "--out", str(archive)]) == EXIT_BAD_INPUT
     assert "dqn on gridworld ran with other episodes" in capsys.readouterr().err
+
+
+def test_an_out_path_that_is_a_file_is_refused_in_one_line(experiment, tmp_path, capsys):
+    taken = tmp_path / "archive.txt"
+    taken.write_text("not an archive\n")
+    assert main(["archive", str(experiment), "--out", str(taken)]) == EXIT_BAD_INPUT
+    assert capsys.readouterr().err.strip() == f"prefvec archive: error: --out {taken} is a file: pass a folder " \
+                                              "(new, or an archive to add to)"
+    assert taken.read_text() == "not an archive\n"

@@ -147,12 +147,13 @@ def test_the_matched_preset_is_the_default_and_a_wrong_preset_is_refused():
         ppo_config(TrialSettings(env=ENVS["gridworld"], episodes=10, baselines="authors"))
 
 
-def test_tables_name_a_paper_preset_baseline_apart():
+def test_tables_name_each_preset_of_a_baseline():
     from rllib_prefvec.harness.registry import algorithm_label
 
     assert [algorithm_label(a, "paper") for a in ("ppo", "sac", "cpo", "p3o", "dqn", "prefvec_d")] == [
         "ppo (paper)", "sac (paper)", "cpo (paper)", "p3o (paper)", "dqn", "prefvec_d"]
-    assert algorithm_label("ppo", "matched") == "ppo"
+    assert [algorithm_label(a, "matched") for a in ("ppo", "cpo", "dqn", "fastrl")] == [
+        "ppo (matched)", "cpo (matched)", "dqn", "fastrl"]
 
 
 @pytest.mark.parametrize("algo", ["prefvec_d", "dqn", "ppo", "sac"])

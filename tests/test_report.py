@@ -169,10 +169,10 @@ def test_a_trial_short_of_its_budget_is_left_out_while_other_seeds_have_finished
     table = pd.read_csv(folder / "report" / "gridworld.csv").set_index("algorithm")
     assert table.loc["dqn", "seeds"] == 2
     assert table.loc["dqn", "final eval success"] == "0.300 ± 0.100"  # not 0.533: seed 2's 1.0 at 150 is out
-    assert table.loc["ppo, unfinished", "seeds"] == 1
+    assert table.loc["ppo (matched), unfinished", "seeds"] == 1
     assert "dqn seed 2 (at 150 episodes)" in (folder / "report" / "gridworld.md").read_text()
     rounds = pd.read_csv(folder / "report" / "gridworld_rounds.csv")
     assert len(rounds) == 7  # the rounds file keeps every trial, with whether it finished
     finished = rounds.groupby(["algorithm", "seed"])["finished"].all().to_dict()
-    assert finished == {("dqn", 0): True, ("dqn", 1): True, ("dqn", 2): False, ("ppo", 0): False}
+    assert finished == {("dqn", 0): True, ("dqn", 1): True, ("dqn", 2): False, ("ppo (matched)", 0): False}
     assert folder / "report" / "gridworld_comparison.png" in written

@@ -43,6 +43,8 @@ def archive_experiments(experiment_dirs: list[str | Path], out_dir: str | Path) 
     seeds of one algorithm ran with other settings than those archived.
     """
     out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} is a file: pass a folder (new, or an archive to add to)")
     has_trials = out.is_dir() and any((d / "params.json").is_file() for d in out.iterdir())
     archived = load_trials(out) if has_trials else []
     sources = {json.loads((t.folder / "params.json").read_text()).get(SOURCE_KEY) for t in archived}

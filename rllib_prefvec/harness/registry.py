@@ -178,8 +178,9 @@ def check_baseline_preset(preset: str) -> str:
 
 
 def algorithm_label(algo: str, preset: str = "matched") -> str:
-    """How tables name ``algo`` run in ``preset``: ``"ppo (paper)"``; plain where the preset changes nothing."""
-    return f"{algo} ({preset})" if preset == "paper" and algo in PRESET_ALGORITHMS else algo
+    """How tables name ``algo`` run in ``preset``: ``"ppo (paper)"``, ``"ppo (matched)"``; plain where the
+    preset changes nothing (PrefVeC, DQN, FastRL), so the two presets of one baseline are never confused."""
+    return f"{algo} ({preset})" if algo in PRESET_ALGORITHMS else algo
 
 
 def folder_name(env: str) -> str:

@@ -59,7 +59,7 @@ def load_trials(experiment_dir: str | Path) -> list[Trial]:
         if "algo" not in params:
             continue  # not a comparison trial
         progress = load_progress(trial_dir)
-        # A baseline run in the "paper" preset is its own row: "ppo (paper)" beside "ppo".
+        # Each preset of a baseline is its own row: "ppo (paper)" beside "ppo (matched)".
         algo = algorithm_label(params["algo"], params.get("baselines", "matched"))
         settings = {key: params.get(key) for key in SAME_SETTINGS}
         settings.update({key: settings[key] or {} for key in OVERRIDE_SETTINGS})
