@@ -15,6 +15,7 @@ import pytest
 from rllib_prefvec.harness.cli import EXIT_BAD_INPUT, EXIT_OK, main
 from rllib_prefvec.harness.compare import outcome_of, trial_metrics
 from rllib_prefvec.harness.experiments import latest_experiment
+from rllib_prefvec.harness.provenance import read_runs
 from rllib_prefvec.envs.gridworld import GridWorldEnv
 
 REPOSITORY = Path(__file__).resolve().parents[1]
@@ -183,6 +184,8 @@ def test_a_comparison_stopped_by_sigterm_resumes_without_redoing_finished_trials
     assert list(tmp_path.glob("compare_gridworld_*")) == [experiment]  # the same experiment, continued
     assert (experiment / "prefvec_d_seed0" / "progress.csv").stat().st_mtime_ns == finished_mtime  # not redone
     assert int(progress_rows(experiment / "prefvec_d_seed1")[-1]["episodes_total"]) >= episodes
+    runs = read_runs(experiment)  # the start and the continuation, each with its command
+    assert [(run["resumed"], run["command"][-1]) for run in runs] == [(False, "fresh"), (True, "resume")]
 
 
 @pytest.mark.integration

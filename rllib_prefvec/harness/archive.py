@@ -2,7 +2,8 @@
 
 A Tune experiment folder holds checkpoints, TensorBoard events and every metric of every iteration
 (tens of MB for a 20,000-episode GridWorld comparison). A report needs a dozen columns of it. The
-archive keeps, per finished trial, its ``params.json`` and a ``progress.csv`` of those columns, so
+archive keeps, per finished trial, its ``params.json``, a ``progress.csv`` of those columns and the
+experiment's ``runs.jsonl`` (what started and continued it: ``provenance.py``), so
 the numbers behind a published table can live in a repository (this one keeps its own under
 ``docs/data/``) and be tabulated and plotted again after the experiment folder is gone.
 
@@ -18,6 +19,7 @@ import json
 import re
 from pathlib import Path
 
+from rllib_prefvec.harness.provenance import RUNS_FILE, read_runs
 from rllib_prefvec.harness.report import Trial, check_reported_together, load_trials
 
 # What `prefvec report` reads (report.py, results.py); everything else stays behind.
@@ -65,5 +67,9 @@ def archive_experiments(experiment_dirs: list[str | Path], out_dir: str | Path) 
         (folder / "params.json").write_text(json.dumps(params, indent=1, sort_keys=True) + "\n")
         columns = [c for c in trial.progress.columns if c in ARCHIVED_COLUMNS or c.startswith(ARCHIVED_PREFIXES)]
         trial.progress[columns].to_csv(folder / "progress.csv", index=False, float_format=FLOAT_FORMAT)
+        # The commands, commits and machines that ran the trial's experiment (none before 2026-12-24).
+        runs = read_runs(trial.folder.parent)
+        if runs:
+            (folder / RUNS_FILE).write_text("".join(json.dumps(run, sort_keys=True) + "\n" for run in runs))
         written.append(folder)
     return written, unfinished

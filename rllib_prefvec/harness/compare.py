@@ -31,6 +31,7 @@ from rllib_prefvec.harness.training import ProgressPrinter, TrialSettings, apply
 from rllib_prefvec.harness.registry import check_baseline_preset, folder_name, get_algorithm, get_env, is_prefvec
 from rllib_prefvec.harness.experiments import (EXPERIMENT_PREFIX, check_continuable, experiment_settings,
                                                finished_short_of, latest_experiment)
+from rllib_prefvec.harness.provenance import record_run
 from rllib_prefvec.harness.results import STOP_AT_FILE
 
 # What every trial reports to Tune (docs/design.md, "Result keys"); PrefVeC adds its curriculum and replay share.
@@ -376,6 +377,7 @@ def run_comparison(
                     verbose=0,
                 ),
             )
+        record_run(experiment_path, resumed=previous is not None)
         with sigterm_stops_like_ctrl_c():
             results = tuner.fit()
         return outcome_of(results, str(experiment_path), episodes, wanted["stop_at_episodes"])
