@@ -67,7 +67,7 @@ def archive_experiments(experiment_dirs: list[str | Path], out_dir: str | Path) 
         (folder / "params.json").write_text(json.dumps(params, indent=1, sort_keys=True) + "\n")
         columns = [c for c in trial.progress.columns if c in ARCHIVED_COLUMNS or c.startswith(ARCHIVED_PREFIXES)]
         trial.progress[columns].to_csv(folder / "progress.csv", index=False, float_format=FLOAT_FORMAT)
-        # The commands, commits and machines that ran the trial's experiment (none for experiments started before they were recorded).
+        # What started and continued the experiment (none for one started before runs.jsonl was written).
         runs = read_runs(trial.folder.parent)
         if runs:
             (folder / RUNS_FILE).write_text("".join(json.dumps(run, sort_keys=True) + "\n" for run in runs))
