@@ -10,8 +10,9 @@ from gymnasium.utils.env_checker import check_env
 
 import rllib_prefvec  # noqa: F401  (registers the envs)
 from rllib_prefvec.envs import merge_network
-from rllib_prefvec.envs.merge import MAX_EPISODE_STEPS, OBSERVATION_NAMES, MergeEnv, SumoSimulationError
-from rllib_prefvec.envs.merge_network import MAIN_IN, RAMP, build_merge_network
+from rllib_prefvec.envs.merge import (EGO_ID, MAX_EPISODE_STEPS, OBSERVATION_NAMES, MergeEnv,
+                                      SumoSimulationError)
+from rllib_prefvec.envs.merge_network import MAIN_IN, MAIN_OUT, RAMP, build_merge_network
 
 
 @pytest.fixture(scope="module")
@@ -51,6 +52,41 @@ def test_gymnasium_make_after_importing_the_package(cache_dir):
         np.testing.assert_array_equal(environment.unwrapped.target_preference, [-1e6, 1.0])
     finally:
         environment.close()
+
+
+def test_the_road_has_the_published_lane_lengths(env):
+    # The published merge.net.xml (GitHub szkLaszlo/PrefVec, sumo_simulations/): main road 227.17 m
+    # before the junction and 148.26 m after it, ramp 179.17 m, both junction lanes 24.57 m.
+    env.reset(seed=0)
+    lane = env._sumo.lane
+    lengths = {edge: lane.getLength(f"{edge}_0") for edge in (MAIN_IN, RAMP, MAIN_OUT)}
+    assert lengths == pytest.approx({MAIN_IN: 227.17, RAMP: 179.17, MAIN_OUT: 148.26}, abs=0.005)
+    internal = [lane.getLength(name) for name in lane.getIDList() if name.startswith(":")]
+    assert internal == pytest.approx([24.57, 24.57], abs=0.005)
+
+
+def test_the_ego_enters_after_ten_seconds_of_uncooperative_highway_traffic(env):
+    types, speeds, positions, ramp = set(), [], [], None
+    for seed in range(20):
+        env.reset(seed=seed)
+        sumo = env._sumo
+        ramp = env._edge_lengths[RAMP]
+        assert 10.0 <= sumo.simulation.getTime() <= 10.25  # entered at 10 s, then its speed set one step on
+        ego_xy = np.array(sumo.vehicle.getPosition(EGO_ID))
+        others = [v for v in sumo.vehicle.getIDList() if v != EGO_ID]
+        for other in others:
+            types.add(sumo.vehicle.getTypeID(other))
+            # The published cars: they brake at most 0.5 m/s², even in an emergency, and keep no gap.
+            assert sumo.vehicle.getDecel(other) == sumo.vehicle.getEmergencyDecel(other) == 0.5
+            assert sumo.vehicle.getMinGap(other) == 0.0
+            assert np.linalg.norm(np.array(sumo.vehicle.getPosition(other)) - ego_xy) >= 10.0 - 0.5  # one step on
+        assert others, "10 s of arrivals at 0.5 per second left the road empty"
+        speeds.append(env._ego["speed"])
+        positions.append(env._depart_pos)
+        # The paper: a speed from which the ego can stop before the ramp's end at 0.5 m/s per 0.1 s.
+        assert env._ego["speed"] ** 2 <= 2 * 5.0 * (ramp - env._depart_pos) + 1e-6 and env._ego["speed"] <= 35.0
+    assert types == {"car1", "car2", "car3"}
+    assert max(positions) > 0.75 * ramp and min(positions) < 0.25 * ramp  # anywhere on the ramp
 
 
 def test_a_crash_into_highway_traffic_sets_the_collision_feature_and_terminates(env):
@@ -156,7 +192,7 @@ def test_the_network_is_built_once_then_reused_and_rebuilt_when_its_inputs_chang
     again = build_merge_network(tmp_path)
     assert not again.built_now and again.net_file == first.net_file
     assert again.net_file.stat().st_mtime_ns == built_at
-    monkeypatch.setattr(merge_network, "RAMP_M", merge_network.RAMP_M + 10.0)
+    monkeypatch.setattr(merge_network, "MAIN_AFTER_M", merge_network.MAIN_AFTER_M + 10.0)
     changed = build_merge_network(tmp_path)
     assert changed.built_now and changed.net_file != first.net_file
 
@@ -179,7 +215,8 @@ def _netconvert_only_home(tmp_path):
 
 @pytest.mark.parametrize("kwargs, message", [
     ({"backend": "sumo-gui"}, "backend must be one of"),
-    ({"traffic_rate_per_s": -1.0}, "traffic_rate_per_s"),
+    ({"traffic_rate_per_s": -1.0}, "traffic_rate_per_s is a probability per second"),
+    ({"traffic_rate_per_s": 1.5}, "traffic_rate_per_s is a probability per second"),
     ({"preference": [1.0]}, "one weight per reward feature"),
     ({"target_preference": [-100.0]}, "one weight per reward feature"),
     ({"initial_ego_speed_ms": -1.0}, "initial_ego_speed_ms must be None or in"),

@@ -43,8 +43,10 @@ EGO_ID = "ego"
 BACKENDS = ("libsumo", "traci")
 # Observation scales (docs/design.md, "Environments") and what an absent neighbour reads as.
 DX_SCALE_M, DY_SCALE_M, SPEED_SCALE_MS = 100.0, 50.0, 50.0
-# Stopping distance margin (m) kept when drawing the ego's start, beyond the braking distance.
-STOP_MARGIN_M = 10.0
+# The published scenario (docs/design.md, "Merge against the published code"): highway cars enter
+# from the simulation's start; the ego enters the ramp 10 s later, and any car within 10 m of it is removed.
+EGO_DEPART_S = 10.0
+EGO_CLEARANCE_M = 10.0
 
 OBSERVATION_NAMES = (
     "front_dx", "front_dy", "front_speed", "behind_dx", "behind_dy", "behind_speed",
@@ -88,8 +90,8 @@ class MergeEnv(PreferenceMixin, gym.Env):
             defaults to it.
         backend: ``"libsumo"`` (fast, one simulation per process) or ``"traci"`` (a SUMO process per
             env, several per process, slower).
-        traffic_rate_per_s: mean arrivals per second of highway vehicles at the main road's start.
-        initial_headway_m: mean gap between the highway vehicles placed at the start of an episode.
+        traffic_rate_per_s: the probability that a highway car enters the main road in each second
+            (SUMO's flow ``probability``; the published 0.5), besides one car at the start.
         network_cache_dir: where the compiled network is cached (default ``$PREFVEC_SUMO_CACHE`` or
             ``~/.cache/rllib_prefvec/sumo``).
         sumo_home: a SUMO installation to use instead of the eclipse-sumo wheel's.
@@ -102,8 +104,8 @@ class MergeEnv(PreferenceMixin, gym.Env):
     metadata = {"render_modes": [], "render_fps": int(1 / STEP_LENGTH_S)}
     feature_names = ("collision", "distance_km")
     target_preference = np.array([-1e6, 1.0])
-    # Collision fires once; distance is at most ~0.005 per step and the route ~0.33 km.
-    feature_max_discounted_sum = (1.0, 0.33)
+    # Collision fires once; distance is at most ~0.005 per step and the route 0.35 km (ramp, junction, main road).
+    feature_max_discounted_sum = (1.0, 0.36)
 
     def __init__(
         self,
@@ -111,7 +113,6 @@ class MergeEnv(PreferenceMixin, gym.Env):
         target_preference: Sequence[float] | None = None,
         backend: str = "libsumo",
         traffic_rate_per_s: float = 0.5,
-        initial_headway_m: float = 40.0,
         network_cache_dir: str | os.PathLike | None = None,
         sumo_home: str | os.PathLike | None = None,
         time_limit: str = "terminal",
@@ -124,9 +125,8 @@ class MergeEnv(PreferenceMixin, gym.Env):
         if backend == "traci" and os.environ.get("LIBSUMO_AS_TRACI"):
             raise ValueError("backend='traci' asked for, but LIBSUMO_AS_TRACI is set, which turns traci into "
                              "libsumo; unset it to run several Merge envs in one process")
-        if not traffic_rate_per_s >= 0 or not initial_headway_m > 0:
-            raise ValueError("traffic_rate_per_s must be >= 0 and initial_headway_m > 0; got "
-                             f"{traffic_rate_per_s}, {initial_headway_m}")
+        if not 0.0 <= traffic_rate_per_s <= 1.0:
+            raise ValueError(f"traffic_rate_per_s is a probability per second, in [0, 1]; got {traffic_rate_per_s}")
         if backend == "libsumo" and _libsumo_owner is not None and _libsumo_owner() is not None:
             raise RuntimeError(
                 "another Merge env with backend='libsumo' is open in this process, and libsumo runs one SUMO "
@@ -138,7 +138,6 @@ class MergeEnv(PreferenceMixin, gym.Env):
         self._init_preference(preference, target_preference)
         self.backend = backend
         self.traffic_rate_per_s = float(traffic_rate_per_s)
-        self.initial_headway_m = float(initial_headway_m)
         if initial_ego_speed_ms is not None and not 0.0 <= initial_ego_speed_ms <= EGO_MAX_SPEED_MS:
             raise ValueError(f"initial_ego_speed_ms must be None or in [0, {EGO_MAX_SPEED_MS}]; got {initial_ego_speed_ms}")
         self.initial_ego_speed_ms = None if initial_ego_speed_ms is None else float(initial_ego_speed_ms)
@@ -156,9 +155,11 @@ class MergeEnv(PreferenceMixin, gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """Start an episode.
 
-        ``options`` may fix the scene: ``"traffic"``, a list of ``(position_m, speed_ms)`` of highway
-        vehicles (position along the main road from its start; replaces the random demand), and
-        ``"ego_position_m"`` / ``"ego_speed_ms"`` (position along the ramp from its start).
+        By default highway cars enter from the simulation's start and the ego enters the ramp
+        ``EGO_DEPART_S`` later. ``options`` may fix the scene: ``"traffic"``, a list of
+        ``(position_m, speed_ms)`` of highway cars (position along the main road from its start;
+        replaces the random demand, and the ego enters at once), and ``"ego_position_m"`` /
+        ``"ego_speed_ms"`` (position along the ramp from its start).
         """
         super().reset(seed=seed)
         options = options or {}
@@ -170,6 +171,8 @@ class MergeEnv(PreferenceMixin, gym.Env):
                     self._add_highway_vehicle(float(position), f"{float(speed):.2f}")
             else:
                 self._add_traffic()
+                while self._sumo.simulation.getTime() < EGO_DEPART_S - STEP_LENGTH_S / 2:
+                    self._sumo.simulationStep()
             self._add_ego(options.get("ego_position_m"), options.get("ego_speed_ms", self.initial_ego_speed_ms))
             observation = self._observe()
         except _sumo_exceptions() as error:
@@ -255,17 +258,14 @@ class MergeEnv(PreferenceMixin, gym.Env):
         return traci.connect(port, numRetries=100, proc=process, waitBetweenRetries=0.1)
 
     def _add_traffic(self) -> None:
-        """Highway vehicles drawn from the env's seed: some already on the road, then Poisson arrivals."""
-        road_length = self._edge_lengths[MAIN_IN] + self._edge_lengths[MAIN_OUT]
-        position = float(self.np_random.exponential(self.initial_headway_m))
-        while position < road_length - 10.0:
-            self._add_highway_vehicle(position, "max")
-            position += 10.0 + float(self.np_random.exponential(self.initial_headway_m))
-        if self.traffic_rate_per_s > 0:
-            depart = float(self.np_random.exponential(1.0 / self.traffic_rate_per_s))
-            while depart < MAX_EPISODE_STEPS * STEP_LENGTH_S:
-                self._add_highway_vehicle(0.0, "max", depart=f"{depart:.1f}")
-                depart += float(self.np_random.exponential(1.0 / self.traffic_rate_per_s))
+        """The published demand: one car at the start, then one each second with probability
+        ``traffic_rate_per_s`` (drawn from the env's seed), to the episode's last step. SUMO draws
+        each car's type, speedFactor and its random entry speed with its --seed."""
+        self._add_highway_vehicle(0.0, "random")
+        last_second = int(EGO_DEPART_S + MAX_EPISODE_STEPS * STEP_LENGTH_S)
+        enters = self.np_random.random(last_second + 1) < self.traffic_rate_per_s
+        for second in np.flatnonzero(enters):
+            self._add_highway_vehicle(0.0, "random", depart=f"{second:.1f}")
 
     def _add_highway_vehicle(self, position: float, speed: str, depart: str = "0") -> None:
         """A highway vehicle ``position`` metres from the main road's start (either side of the merge)."""
@@ -279,12 +279,13 @@ class MergeEnv(PreferenceMixin, gym.Env):
         self._highway_count += 1
 
     def _add_ego(self, depart_pos: float | None = None, depart_speed: float | None = None) -> None:
-        """The ego on the ramp at a random position, at a random speed from which it can still stop."""
+        """The ego anywhere on the ramp, at a random speed from which it can still stop before its
+        end (the paper, §VII-A), at most the speed limit; highway cars within 10 m are removed."""
         ramp = self._edge_lengths[RAMP]
         if depart_pos is None:
-            depart_pos = float(self.np_random.uniform(EGO_LENGTH_M, 0.75 * ramp))
+            depart_pos = float(self.np_random.uniform(EGO_LENGTH_M, ramp))
         if depart_speed is None:
-            braking_room = max(ramp - depart_pos - STOP_MARGIN_M, 0.0)
+            braking_room = ramp - depart_pos
             deceleration = -SPEED_CHANGES_MS[0] / STEP_LENGTH_S
             max_speed = min(math.sqrt(2.0 * deceleration * braking_room),
                             self._sumo.lane.getMaxSpeed(f"{RAMP}_0"))
@@ -296,6 +297,11 @@ class MergeEnv(PreferenceMixin, gym.Env):
         self._sumo.simulationStep()  # inserts the ego (and the traffic already on the road)
         if EGO_ID not in self._sumo.vehicle.getIDList():
             raise RuntimeError(f"SUMO did not insert the ego vehicle on the ramp at {depart_pos:.1f} m")
+        ego_x, ego_y = self._sumo.vehicle.getPosition(EGO_ID)
+        for other in self._sumo.vehicle.getIDList():
+            x, y = self._sumo.vehicle.getPosition(other)
+            if other != EGO_ID and math.hypot(x - ego_x, y - ego_y) < EGO_CLEARANCE_M:
+                self._sumo.vehicle.remove(other)
         self._sumo.vehicle.setSpeedMode(EGO_ID, 0)  # no SUMO safety: the agent can crash
         self._sumo.vehicle.setLaneChangeMode(EGO_ID, 0)
         self._sumo.vehicle.setSpeed(EGO_ID, depart_speed)

@@ -8,37 +8,44 @@ built once per machine and rebuilt whenever the inputs change.
 from __future__ import annotations
 
 import hashlib
-import math
 import os
 import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-# The authors' geometry (docs/design.md, "Environments"): single-lane main road and on-ramp meeting at a priority junction.
-MAIN_BEFORE_M = 227.0
-RAMP_M = 179.0
-MAIN_AFTER_M = 148.0
-RAMP_ANGLE_DEG = 12.0
+# The published scenario's node positions relative to the merge junction (their merge.net.xml):
+# netconvert 1.28.0 compiles them to the published lane lengths, main road 227.17 m before the
+# junction and 148.26 m after, ramp 179.17 m (8.5 degrees), junction lanes 24.57 m (tested).
+MAIN_BEFORE_M = 250.0
+RAMP_START_XY_M = (-200.0, -30.0)
+MAIN_AFTER_M = 150.0
 SPEED_LIMIT_MS = 35.0
 
 MAIN_IN, RAMP, MAIN_OUT = "main_in", "ramp", "main_out"
 HIGHWAY_ROUTE, EGO_ROUTE = "highway", "ego_route"
-HIGHWAY_TYPE, EGO_TYPE = "highway", "ego"
+HIGHWAY_TYPE, EGO_TYPE = "highway", "ego"  # HIGHWAY_TYPE: a distribution over HIGHWAY_CAR_TYPES
 EGO_LENGTH_M = 5.0
 EGO_MAX_SPEED_MS = 50.0
 
 CACHE_ENV_VAR = "PREFVEC_SUMO_CACHE"
 
 
-def _ramp_start() -> tuple[float, float]:
-    angle = math.radians(RAMP_ANGLE_DEG)
-    return -RAMP_M * math.cos(angle), -RAMP_M * math.sin(angle)
+# The published route file's highway cars (merge_demand.rou.xml: car1, car2, car3), drawn with
+# these probabilities: they accelerate hard, dawdle (sigma 1), keep no gap and brake at most
+# 0.5 m/s², even in an emergency, so they do not make room for a merging ego; none yields to it.
+HIGHWAY_CAR_TYPES = (
+    # id, probability, length (m), accel (m/s²), speedFactor distribution
+    ("car1", 0.4, 5.2, 4.0, "normc(1,0.5,0.7,1.3)"),
+    ("car2", 0.3, 5.2, 5.0, "normc(1,0.3,0.7,1.4)"),
+    ("car3", 0.3, 5.0, 5.0, "normc(1,0.2,0.7,1.1)"),
+)
+HIGHWAY_DECEL_MS2 = 0.5
 
 
 def plain_xml() -> dict[str, str]:
     """The plain-XML inputs of netconvert and the SUMO route file, by file name."""
-    ramp_x, ramp_y = _ramp_start()
+    ramp_x, ramp_y = RAMP_START_XY_M
     nodes = f"""<nodes>
     <node id="main_start" x="{-MAIN_BEFORE_M:.2f}" y="0.00" type="dead_end"/>
     <node id="ramp_start" x="{ramp_x:.2f}" y="{ramp_y:.2f}" type="dead_end"/>
@@ -48,8 +55,8 @@ def plain_xml() -> dict[str, str]:
 """
     edges = f"""<edges>
     <edge id="{MAIN_IN}" from="main_start" to="merge" priority="2" numLanes="1" speed="{SPEED_LIMIT_MS}"/>
-    <edge id="{RAMP}" from="ramp_start" to="merge" priority="1" numLanes="1" speed="{SPEED_LIMIT_MS}"/>
-    <edge id="{MAIN_OUT}" from="merge" to="main_end" priority="2" numLanes="1" speed="{SPEED_LIMIT_MS}"/>
+    <edge id="{RAMP}" from="ramp_start" to="merge" priority="-1" numLanes="1" speed="{SPEED_LIMIT_MS}"/>
+    <edge id="{MAIN_OUT}" from="merge" to="main_end" priority="1" numLanes="1" speed="{SPEED_LIMIT_MS}"/>
 </edges>
 """
     connections = f"""<connections>
@@ -57,11 +64,14 @@ def plain_xml() -> dict[str, str]:
     <connection from="{RAMP}" to="{MAIN_OUT}" fromLane="0" toLane="0"/>
 </connections>
 """
-    # Highway traffic never yields to the ego (jmIgnoreFoeProb=1) and has spread desired speeds;
-    # SUMO draws each vehicle's speedFactor with the simulation's --seed.
+    # SUMO draws each car's type from the distribution and its speedFactor with the simulation's --seed.
+    cars = "".join(
+        f'''    <vType id="{name}" probability="{probability}" length="{length}" accel="{accel}"
+           decel="{HIGHWAY_DECEL_MS2}" emergencyDecel="{HIGHWAY_DECEL_MS2}" sigma="1" minGap="0"
+           collisionMinGapFactor="0" speedFactor="{speed_factor}" jmIgnoreFoeProb="1"/>
+''' for name, probability, length, accel, speed_factor in HIGHWAY_CAR_TYPES)
     routes = f"""<routes>
-    <vType id="{HIGHWAY_TYPE}" length="5" minGap="2.5" accel="2.6" decel="4.5" sigma="0.5"
-           speedFactor="normc(1.0,0.1,0.7,1.3)" jmIgnoreFoeProb="1" jmIgnoreFoeSpeed="{EGO_MAX_SPEED_MS}"/>
+{cars}    <vTypeDistribution id="{HIGHWAY_TYPE}" vTypes="{' '.join(car[0] for car in HIGHWAY_CAR_TYPES)}"/>
     <vType id="{EGO_TYPE}" length="{EGO_LENGTH_M}" minGap="0" accel="3" decel="5" emergencyDecel="5"
            sigma="0" maxSpeed="{EGO_MAX_SPEED_MS}" color="1,0,0"/>
     <route id="{HIGHWAY_ROUTE}" edges="{MAIN_IN} {MAIN_OUT}"/>
