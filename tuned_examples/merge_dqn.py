@@ -13,6 +13,9 @@ has not stalled yet in two of three seeds: final 0.473 ± 0.336 success and 0.17
 collisions (seeds 1 and 2: 0.68 and 0.74 success with 0.30 and 0.22 collisions; seed 0: 0.00 /
 0.00). In the paper (300,000 episodes) PrefVeC_D reaches significantly higher success than DQN,
 which was not run here (docs/cluster.md has the cluster commands).
+These ran on the Merge env as it was before commit e1644b0, which gave it the published scenario's
+lanes, highway cars (braking at most 0.5 m/s²) and demand: fixed policies collide about twice as
+often there (docs/design.md, "Merge against the published code").
 """
 
 import sys

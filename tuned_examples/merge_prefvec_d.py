@@ -24,6 +24,9 @@ w_collision -1e6 (seed 0, 2026-12-22) it ends at 0.02 / 0.00: GPI waits on the r
 first head alone (0.38 / 0.02), because the 1e6 collision term ranks the actions. That trial took
 46.4 min on one core, so the paper's 300,000 episodes take about a day per trial on this machine;
 docs/cluster.md projects a cluster.
+These ran on the Merge env as it was before commit e1644b0, which gave it the published scenario's
+lanes, highway cars (braking at most 0.5 m/s²) and demand: fixed policies collide about twice as
+often there (docs/design.md, "Merge against the published code").
 """
 
 import sys
