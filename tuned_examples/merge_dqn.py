@@ -15,7 +15,7 @@ collisions (seeds 1 and 2: 0.68 and 0.74 success with 0.30 and 0.22 collisions; 
 which was not run here (docs/cluster.md has the cluster commands).
 These ran on the Merge env as it was before commit e1644b0, which gave it the published scenario's
 lanes, highway cars (braking at most 0.5 m/s²) and demand: fixed policies collide about twice as
-often there (docs/design.md, "Merge against the published code").
+often there (docs/design.md, "Environments").
 """
 
 import sys

@@ -26,7 +26,7 @@ first head alone (0.38 / 0.02), because the 1e6 collision term ranks the actions
 docs/cluster.md projects a cluster.
 These ran on the Merge env as it was before commit e1644b0, which gave it the published scenario's
 lanes, highway cars (braking at most 0.5 m/s²) and demand: fixed policies collide about twice as
-often there (docs/design.md, "Merge against the published code").
+often there (docs/design.md, "Environments").
 """
 
 import sys

@@ -24,7 +24,7 @@ episodes took 46.4 min on one core here (2026-12-22), so the paper's 300,000 epi
 day per trial on this machine; docs/cluster.md projects a cluster.
 These ran on the Merge env as it was before commit e1644b0, which gave it the published scenario's
 lanes, highway cars (braking at most 0.5 m/s²) and demand: fixed policies collide about twice as
-often there (docs/design.md, "Merge against the published code").
+often there (docs/design.md, "Environments").
 """
 
 import sys

@@ -43,7 +43,7 @@ EGO_ID = "ego"
 BACKENDS = ("libsumo", "traci")
 # Observation scales (docs/design.md, "Environments") and what an absent neighbour reads as.
 DX_SCALE_M, DY_SCALE_M, SPEED_SCALE_MS = 100.0, 50.0, 50.0
-# The published scenario (docs/design.md, "Merge against the published code"): highway cars enter
+# The published scenario (docs/design.md, "Environments"): highway cars enter
 # from the simulation's start; the ego enters the ramp 10 s later, and any car within 10 m of it is removed.
 EGO_DEPART_S = 10.0
 EGO_CLEARANCE_M = 10.0
