@@ -176,3 +176,13 @@ def test_a_trial_short_of_its_budget_is_left_out_while_other_seeds_have_finished
     finished = rounds.groupby(["algorithm", "seed"])["finished"].all().to_dict()
     assert finished == {("dqn", 0): True, ("dqn", 1): True, ("dqn", 2): False, ("ppo (matched)", 0): False}
     assert folder / "report" / "gridworld_comparison.png" in written
+
+
+def test_the_figure_draws_both_presets_of_a_baseline_in_its_colour_and_the_matched_one_dashed():
+    from rllib_prefvec.harness.report import line_styles
+
+    styles = line_styles(["dqn", "ppo (paper)", "ppo (matched)", "ppo (matched), unfinished", "prefvec_d"])
+    assert styles["ppo (paper)"]["color"] == styles["ppo (matched)"]["color"] == \
+        styles["ppo (matched), unfinished"]["color"]
+    assert (styles["ppo (paper)"]["linestyle"], styles["ppo (matched)"]["linestyle"]) == ("-", "--")
+    assert len({styles[label]["color"] for label in ("dqn", "ppo (paper)", "prefvec_d")}) == 3

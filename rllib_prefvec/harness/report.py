@@ -161,6 +161,17 @@ def mean_curve(rounds: list[pd.DataFrame], column: str, points: int = CURVE_POIN
     return grid, values.mean(axis=0), values.std(axis=0)
 
 
+def line_styles(labels: list[str]) -> dict[str, dict[str, str]]:
+    """A colour per algorithm and a line style per baseline preset: ``ppo (paper)`` solid and
+    ``ppo (matched)`` dashed in one colour, so the two presets read as one baseline."""
+    import matplotlib
+
+    bases = list(dict.fromkeys(label.split(" ")[0].split(",")[0] for label in labels))
+    palette = matplotlib.colormaps["tab10"].colors
+    return {label: {"color": palette[bases.index(label.split(" ")[0].split(",")[0]) % len(palette)],
+                    "linestyle": "--" if "(matched)" in label else "-"} for label in labels}
+
+
 def plot_comparison(trials: list[Trial], env: str, path: Path) -> None:
     """The paper's Fig. 2 layout: collision rate on top, success rate below, x = training episodes."""
     import matplotlib
@@ -168,16 +179,17 @@ def plot_comparison(trials: list[Trial], env: str, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    groups = {algo: group for (group_env, algo), group in _groups(trials).items() if group_env == env}
+    styles = line_styles(list(groups))
     figure, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
-    for (group_env, algo), group in _groups(trials).items():
-        if group_env != env:
-            continue
+    for algo, group in groups.items():
         for axis, column in ((top, "collision_rate"), (bottom, "success_rate")):
             episodes, mean, std = mean_curve([t.rounds for t in group], column)
             if episodes.size:
-                line, = axis.plot(episodes, mean, label=f"{algo} ({len(group)} seeds)")
+                seeds = f"{len(group)} seed{'s' if len(group) > 1 else ''}"
+                axis.plot(episodes, mean, label=f"{algo} ({seeds})", **styles[algo])
                 axis.fill_between(episodes, np.clip(mean - std, 0, 1), np.clip(mean + std, 0, 1),
-                                  color=line.get_color(), alpha=0.2)
+                                  color=styles[algo]["color"], alpha=0.15)
     top.set_ylabel("collision rate")
     bottom.set_ylabel("success rate")
     bottom.set_xlabel("training episodes")
@@ -185,9 +197,10 @@ def plot_comparison(trials: list[Trial], env: str, path: Path) -> None:
         axis.set_ylim(-0.02, 1.02)
         axis.grid(alpha=0.3)
     top.set_title(f"{env}: evaluation under w_T (mean ± std over seeds)")
-    top.legend(loc="best", fontsize="small")
+    # Beside the axes: with nine algorithms and two presets a legend inside hides the curves.
+    top.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
     figure.tight_layout()
-    figure.savefig(path, dpi=120)
+    figure.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(figure)
 
 
