@@ -193,7 +193,7 @@ def _archive(args: argparse.Namespace) -> int:
     for trial in unfinished:
         print(f"prefvec archive: left behind {trial.algo} seed {trial.seed} on {trial.env}: "
               f"unfinished at {trial.episodes_reached:,} episodes")
-    print(f"prefvec archive: wrote {len(written)} trials to {args.out}"
+    print(f"prefvec archive: wrote {len(written)} trial{'' if len(written) == 1 else 's'} to {args.out}"
           + "".join(f"\n  {path.name}" for path in written))
     return EXIT_OK
 
