@@ -96,7 +96,7 @@ def test_rllib_prefvec_and_omnisafe_trials_run_in_one_experiment_with_the_common
     # The report reads this real experiment back.
     assert main(["report", str(experiment)]) == EXIT_OK
     report = (experiment / "report" / "gridworld.md").read_text()
-    assert "| dqn | 1 |" in report and "| prefvec_d | 1 |" in report and "| cpo | 1 |" in report
+    assert "| dqn | 1 |" in report and "| prefvec_d | 1 |" in report and "| cpo (matched) | 1 |" in report
     assert (experiment / "report" / "gridworld_comparison.png").stat().st_size > 0
     assert (experiment / "report" / "gridworld_curricula.png").stat().st_size > 0
 
