@@ -11,7 +11,11 @@ Gaussian actor on a Box action, PrefVeC's 64-32 network.
 How to run (the paper's budget is 20,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/gridworld_cpo.py [--episodes 20000] [--seed 0] [--baselines paper|matched]
 
-Results to expect: not measured at the paper's budget yet with either preset.
+Results to expect (3 seeds, 20,000 episodes, 2026-12-23/24, the 2-core reference machine; see
+docs/results-gridworld.md, "Nine algorithms at 20,000 episodes, 3 seeds (archived)"):
+`paper`: solved in every seed (first at 6,054 / 4,500 / 5,056 episodes), 1.00 / 0.00 at the end,
+where the paper has CPO idle (with 20,000 steps per epoch, the authors' first driver, it idles at
+20,000 episodes); `matched`: solved in every seed, first at 1,503 / 2,508 / 4,022.
 """
 
 import sys

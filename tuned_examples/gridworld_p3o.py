@@ -10,7 +10,11 @@ collision as a 0/1 cost with limit 0.02, a Gaussian actor on a Box action, PrefV
 How to run (the paper's budget is 20,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/gridworld_p3o.py [--episodes 20000] [--seed 0] [--baselines paper|matched]
 
-Results to expect: not measured at the paper's budget yet with either preset.
+Results to expect (3 seeds, 2026-12-23/24, the 2-core reference machine; see
+docs/results-gridworld.md, "Nine algorithms at 20,000 episodes, 3 seeds (archived)"):
+`paper`: seed 0 solved at 4,054 episodes, seeds 1 and 2 nearly idle (0.15 and 0.20 success, no
+collisions) when the 300,000-step budget ends them at 17,520 and 17,860 episodes; `matched`: solved
+in every seed, first at 1,022 / 1,516 / 4,516 episodes, 1.00 / 0.00 at 20,000.
 """
 
 import sys

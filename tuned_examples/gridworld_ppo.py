@@ -10,7 +10,11 @@ network, 4,000 steps per iteration, 30 passes in minibatches of 128, lr 5e-5, la
 How to run (the paper's budget is 20,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/gridworld_ppo.py [--episodes 20000] [--seed 0] [--baselines paper|matched]
 
-Results to expect: not measured at the paper's budget yet with either preset.
+Results to expect (3 seeds, 20,000 episodes, 2026-12-23/24, the 2-core reference machine; see
+docs/results-gridworld.md, "Nine algorithms at 20,000 episodes, 3 seeds (archived)"):
+`paper`: final greedy success 0.54 / 0.10 / 0.58 in seeds 0 / 1 / 2 (0.41 +- 0.22), no collisions,
+never solved; `matched`: solved in every seed (first round >= 0.98 success and <= 0.01 collisions at
+4,104 / 4,555 / 5,157 episodes), 1.00 / 0.00 at 20,000.
 """
 
 import sys
