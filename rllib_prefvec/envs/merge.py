@@ -285,7 +285,7 @@ class MergeEnv(PreferenceMixin, gym.Env):
         if depart_pos is None:
             depart_pos = float(self.np_random.uniform(EGO_LENGTH_M, ramp))
         if depart_speed is None:
-            braking_room = ramp - depart_pos
+            braking_room = max(ramp - depart_pos, 0.0)  # a reset option may place it at the very end
             deceleration = -SPEED_CHANGES_MS[0] / STEP_LENGTH_S
             max_speed = min(math.sqrt(2.0 * deceleration * braking_room),
                             self._sumo.lane.getMaxSpeed(f"{RAMP}_0"))
