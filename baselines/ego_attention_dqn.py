@@ -2,7 +2,7 @@
 
 The paper aligned PrefVeC's Intersection networks with this DQN's (§VII-A), so the DQN baseline
 gets the same network PrefVeC's ψ heads use, one of them with A outputs: ``StackedEgoAttention``
-with a single network. Everything else is RLlib's ``DefaultDQNTorchRLModule`` as it is
+with a single network. Everything else is the harness's ``DQNTorchModule`` (RLlib's as it is)
 (exploration, double-Q targets, target network, inference-only copies); only its encoder is the
 attention network and its Q head is the identity, since the network ends in its own output layer.
 """
@@ -12,13 +12,13 @@ from __future__ import annotations
 from typing import Any, Dict
 
 import numpy as np
-from ray.rllib.algorithms.dqn.torch.default_dqn_torch_rl_module import DefaultDQNTorchRLModule
 from ray.rllib.core.columns import Columns
 from ray.rllib.core.models.base import ENCODER_OUT
 from ray.rllib.core.rl_module.rl_module import RLModule
 from ray.rllib.utils.annotations import override
 from torch import nn
 
+from baselines.dqn_module import DQNTorchModule
 from rllib_prefvec.algorithm.successor_features_module import EGO_ATTENTION_DEFAULTS
 from rllib_prefvec.algorithm.stacked_networks import StackedEgoAttention
 
@@ -43,7 +43,7 @@ class EgoAttentionQEncoder(nn.Module):
         return {ENCODER_OUT: self.network(obs.reshape(obs.shape[0], -1).float(), heads=0)}
 
 
-class EgoAttentionDQNTorchModule(DefaultDQNTorchRLModule):
+class EgoAttentionDQNTorchModule(DQNTorchModule):
     """DQN whose Q-network is rl-agents' ``EgoAttentionNetwork`` (the published sizes by default).
 
     ``model_config[EGO_ATTENTION_KEY]`` overrides the sizes of ``EGO_ATTENTION_DEFAULTS``. Dueling

@@ -27,6 +27,7 @@ from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
 from baselines.columnar_replay import ColumnarReplayDQN, ColumnarReplaySAC
+from baselines.dqn_module import DQNTorchModule
 from baselines.sac_learner import CheckpointedAlphaSACTorchLearner
 from rllib_prefvec.harness.registry import check_baseline_preset
 
@@ -130,7 +131,7 @@ def dqn_config(settings) -> DQNConfig:
         .env_runners(rollout_fragment_length=ROLLOUT_FRAGMENT_LENGTH)
         # Short iterations so an episode budget is met closely (RLlib's default is 1000 steps).
         .reporting(min_sample_timesteps_per_iteration=MIN_STEPS_PER_ITERATION)
-        .rl_module(model_config=PAPER_MODEL)
+        .rl_module(rl_module_spec=RLModuleSpec(module_class=DQNTorchModule), model_config=PAPER_MODEL)
     )
     if settings.env.network_architecture == "ego_attention":
         from baselines.ego_attention_dqn import EGO_ATTENTION_KEY, EgoAttentionDQNTorchModule
