@@ -13,8 +13,8 @@ How to run (the paper's budget is 20,000 episodes, 3 seeds):
 Results to expect (2026-12-23/24, the 2-core reference machine; see
 docs/results-gridworld.md, "Nine algorithms at 20,000 episodes, 3 seeds (archived)"):
 `matched`: 0.00 success and 0.00 collisions at 20,000 episodes in seeds 0, 1 and 2: it stands still.
-`paper`: not finished at 20,000 episodes (one update of [256, 256] networks per env step: about 3 h
-per seed on one core here); seed 0 stood still to 2,041 episodes.
+`paper`: 0.00 success and 0.00 collisions at 20,000 episodes in seed 0 (seeds 1-2 not finished; one
+update of [256, 256] networks per env step: about 80 min per seed on one core here).
 """
 
 import sys
