@@ -24,20 +24,13 @@ from ray.rllib.algorithms.dqn.default_dqn_rl_module import QF_PREDS
 from ray.rllib.algorithms.dqn.torch.default_dqn_torch_rl_module import DefaultDQNTorchRLModule
 from ray.rllib.core.columns import Columns
 from ray.rllib.core.rl_module.rl_module import RLModule
-from ray.rllib.core.rl_module.torch.torch_rl_module import TorchRLModule
 from ray.rllib.utils.annotations import override
 
+from rllib_prefvec.algorithm.mode_free_acting import ModeFreeActingTorchRLModule
 
-class DQNTorchModule(DefaultDQNTorchRLModule):
+
+class DQNTorchModule(ModeFreeActingTorchRLModule, DefaultDQNTorchRLModule):
     """RLlib's DQN module whose acting skips the eval/train switch and the distribution objects."""
-
-    @override(TorchRLModule)
-    def forward_inference(self, batch: Dict[str, Any], **kwargs) -> Dict[str, Any]:
-        return self._forward_inference(batch, **kwargs)
-
-    @override(TorchRLModule)
-    def forward_exploration(self, batch: Dict[str, Any], **kwargs) -> Dict[str, Any]:
-        return self._forward_exploration(batch, **kwargs)
 
     @override(RLModule)
     @torch.no_grad()

@@ -25,10 +25,10 @@ from ray.rllib.core.columns import Columns
 from ray.rllib.core.learner.utils import make_target_network
 from ray.rllib.core.rl_module.apis import InferenceOnlyAPI, QNetAPI, TargetNetworkAPI
 from ray.rllib.core.rl_module.rl_module import RLModule
-from ray.rllib.core.rl_module.torch.torch_rl_module import TorchRLModule
 from ray.rllib.utils.annotations import override
 from torch import nn
 
+from rllib_prefvec.algorithm.mode_free_acting import ModeFreeActingTorchRLModule
 from rllib_prefvec.algorithm.stacked_networks import StackedEgoAttention, StackedMLP
 from rllib_prefvec.constants import PSI, PSI_TARGET_NEXT, QF_PREDS
 from rllib_prefvec.gpi import gpi_actions
@@ -41,7 +41,7 @@ EGO_ATTENTION_DEFAULTS = {"entity_features": 7, "embedding_sizes": [64, 64], "at
                           "output_hiddens": [64, 64], "presence_index": 0}
 
 
-class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnlyAPI, QNetAPI):
+class SuccessorFeaturesTorchModule(ModeFreeActingTorchRLModule, TargetNetworkAPI, InferenceOnlyAPI, QNetAPI):
     """ψ-network of PrefVeC (paper §VI): networks per task, output (A, d), sigmoid or linear.
 
     ``model_config`` keys (PrefVeCConfig fills them):
@@ -164,15 +164,7 @@ class SuccessorFeaturesTorchModule(TorchRLModule, TargetNetworkAPI, InferenceOnl
         return gpi_actions(psi, self.target_preference if w is None else w)
 
     # RLlib forward passes. The module has no dropout or batch norm, so acting needs neither
-    # TorchRLModule's switch to eval mode and back on every call nor an autograd graph.
-    @override(TorchRLModule)
-    def forward_inference(self, batch: Dict[str, Any], **kwargs) -> Dict[str, Any]:
-        return self._forward_inference(batch, **kwargs)
-
-    @override(TorchRLModule)
-    def forward_exploration(self, batch: Dict[str, Any], **kwargs) -> Dict[str, Any]:
-        return self._forward_exploration(batch, **kwargs)
-
+    # TorchRLModule's switch to eval mode and back (ModeFreeActingTorchRLModule) nor an autograd graph.
     @override(RLModule)
     def _forward_inference(self, batch: Dict[str, Any], **kwargs) -> Dict[str, Any]:
         return {Columns.ACTIONS: self.gpi_actions(batch[Columns.OBS])}  # under no_grad
