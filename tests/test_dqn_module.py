@@ -5,6 +5,7 @@ must return the same actions from the same random state, greedy and ε-greedy, a
 random state where RLlib's leaves it; an env runner must then sample the same episodes.
 """
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
@@ -38,8 +39,6 @@ def module_pair(settings, stock_class=DefaultDQNTorchRLModule):
 
 
 def spaces_of(settings):
-    import gymnasium as gym
-
     env = gym.make(settings.env.gym_id)
     spaces = env.observation_space, env.action_space
     env.close()
