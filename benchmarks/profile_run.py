@@ -1,10 +1,10 @@
-"""cProfile a real PrefVeC_D run (the harness's config, evaluation included) after learning has started.
+"""cProfile a real run of the harness (PrefVeC_D by default; evaluation included) after learning has started.
 
 Prints the functions by cumulative time, and writes the raw profile for ``pstats``/``snakeviz``.
 Read the shares, not the seconds, when other processes share the cores. Evaluation in a process
 of its own (Merge) is not in the profile: the trial's process waits for it in ``evaluate``.
 
-    .venv/bin/python benchmarks/profile_run.py [--env gridworld] [--warm-up 60] [--iterations 20] [--out run.prof]
+    .venv/bin/python benchmarks/profile_run.py [--env gridworld] [--algo prefvec_d] [--warm-up 60] [--iterations 20] [--out run.prof]
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ def counts(result) -> tuple[float, float]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="gridworld", help="a built-in env: gridworld, intersection, merge")
+    parser.add_argument("--algo", default="prefvec_d", help="an RLlib algorithm of the harness: prefvec_d, dqn, ...")
     parser.add_argument("--warm-up", type=int, default=60,
                         help="train() calls before profiling (60: ~2,800 GridWorld episodes)")
     parser.add_argument("--iterations", type=int, default=20, help="train() calls profiled")
@@ -39,7 +40,7 @@ def main() -> None:
     torch.set_num_threads(1)
     ray.init(num_cpus=2, include_dashboard=False)
     settings = TrialSettings(env=get_env(args.env), episodes=20_000, seed=args.seed)
-    algo = build_algorithm_config("prefvec_d", settings).build_algo()
+    algo = build_algorithm_config(args.algo, settings).build_algo()
     try:
         for _ in range(args.warm_up):
             result = algo.train()
