@@ -21,6 +21,8 @@ Both are RLlib's algorithms, learners, losses and RLModules unchanged. What diff
   transitions; here the generator is seeded from ``config.seed`` and kept in checkpoints, as
   PrefVeC's is.
 - **Non-finite TD errors fail the step** before they become priorities (``check_td_errors_finite``).
+- **Without remote env runners the local one gets the learner's weights directly**
+  (``rllib_prefvec.algorithm.weight_sync``), not through RLlib's ``sync_weights`` and its ``ray.put``.
 """
 
 from __future__ import annotations
@@ -35,7 +37,6 @@ from ray.rllib.core import DEFAULT_MODULE_ID
 from ray.rllib.execution.rollout_ops import synchronous_parallel_sample
 from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
 from ray.rllib.utils.metrics import (
-    ALL_MODULES,
     ENV_RUNNER_RESULTS,
     ENV_RUNNER_SAMPLING_TIMER,
     LEARNER_RESULTS,
@@ -53,6 +54,7 @@ from ray.rllib.utils.replay_buffers import EpisodeReplayBuffer, ReplayBuffer
 from ray.rllib.utils.replay_buffers.utils import update_priorities_in_episode_replay_buffer
 
 from rllib_prefvec.algorithm.columnar_replay_buffer import ColumnarPrioritizedEpisodeReplayBuffer
+from rllib_prefvec.algorithm.weight_sync import sync_env_runner_weights
 from rllib_prefvec.constants import PHI
 
 REPLAY_BUFFER_STATE = "dqn_replay_buffer"
@@ -122,10 +124,7 @@ class ColumnarReplayTraining:
             with self.metrics.log_time((TIMERS, REPLAY_BUFFER_UPDATE_PRIOS_TIMER)):
                 update_priorities_in_episode_replay_buffer(replay_buffer=self.local_replay_buffer, td_errors=td_errors)
         with self.metrics.log_time((TIMERS, SYNCH_WORKER_WEIGHTS_TIMER)):
-            self.env_runner_group.sync_weights(
-                from_worker_or_learner_group=self.learner_group,
-                policies=set(learner_results[0].keys()) - {ALL_MODULES}, global_vars=None, inference_only=True,
-            )
+            sync_env_runner_weights(self)
 
     def _columnar_train_batch(self) -> MultiAgentBatch:
         """One train batch drawn by priority, as the columns RLlib's learner connector builds."""

@@ -132,6 +132,46 @@ def test_two_dqn_runs_of_one_seed_replay_the_same_transitions_and_learn_the_same
 
 @pytest.mark.integration
 @pytest.mark.single_core
+@pytest.mark.parametrize("config_class, algo_class, training", [
+    (DQNConfig, ColumnarReplayDQN, {"epsilon": [(0, 0.1)]}),  # mostly greedy, so stale weights would act otherwise
+    (SACConfig, ColumnarReplaySAC, {}),
+])
+def test_without_remote_runners_the_local_runner_gets_the_weights_rllibs_sync_would_give(
+        config_class, algo_class, training, two_cpu_ray, monkeypatch):
+    import torch
+    from ray.rllib.env.env_runner_group import EnvRunnerGroup
+
+    import baselines.columnar_replay as columnar_replay
+
+    def run(sync):
+        monkeypatch.setattr(columnar_replay, "sync_env_runner_weights", sync)
+        # SAC's iterations last at least 1 s by default; fixed-length ones make train() calls comparable.
+        config = small_chain_config(config_class, algo_class, **training).reporting(min_time_s_per_iteration=0)
+        algo = config.build_algo()
+        try:
+            for _ in range(4):
+                algo.train()
+                learner_state = algo.learner_group._learner.module[DEFAULT_MODULE_ID].state_dict()
+                acting = algo.env_runner_group.local_env_runner.module.state_dict()
+                assert acting and all(torch.equal(value, learner_state[name]) for name, value in acting.items())
+            return [p.detach().clone() for p in algo.learner_group._learner.module[DEFAULT_MODULE_ID].parameters()]
+        finally:
+            algo.stop()
+
+    rllib_calls = []
+    original_sync_weights = EnvRunnerGroup.sync_weights
+    monkeypatch.setattr(EnvRunnerGroup, "sync_weights",
+                        lambda group, *args, **kwargs: rllib_calls.append(1) or original_sync_weights(group, *args, **kwargs))
+    direct = run(columnar_replay.sync_env_runner_weights)
+    assert not rllib_calls  # no object-store put on this path
+    through_rllib = run(lambda algo: algo.env_runner_group.sync_weights(
+        from_worker_or_learner_group=algo.learner_group, inference_only=True))
+    assert rllib_calls
+    assert all(torch.equal(a, b) for a, b in zip(direct, through_rllib))
+
+
+@pytest.mark.integration
+@pytest.mark.single_core
 def test_a_diverged_learner_fails_the_step_before_its_td_errors_reach_the_priorities(two_cpu_ray):
     # SAC, because RLlib's DQN loss turns NaN Q-values into 0 (`nan_to_num`) before its TD errors.
     config = small_chain_config(SACConfig, ColumnarReplaySAC)

@@ -26,7 +26,7 @@ from typing import Any, Dict, List, Optional, Sequence
 import numpy as np
 from ray.rllib.algorithms.algorithm_config import NotProvided
 from ray.rllib.algorithms.dqn.dqn import DQN, DQNConfig
-from ray.rllib.core import COMPONENT_LEARNER, COMPONENT_RL_MODULE, DEFAULT_MODULE_ID
+from ray.rllib.core import DEFAULT_MODULE_ID
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 from ray.rllib.execution.rollout_ops import synchronous_parallel_sample
 from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
@@ -44,7 +44,6 @@ from ray.rllib.utils.metrics import (
     SYNCH_WORKER_WEIGHTS_TIMER,
     TD_ERROR_KEY,
     TIMERS,
-    WEIGHTS_SEQ_NO,
 )
 from ray.rllib.utils.replay_buffers.utils import update_priorities_in_episode_replay_buffer
 from ray.rllib.utils.serialization import serialize_type
@@ -54,6 +53,7 @@ from rllib_prefvec.algorithm.columnar_replay_buffer import ColumnarPrioritizedEp
 from rllib_prefvec.algorithm.config_checks import check_prefvec_config
 from rllib_prefvec.algorithm.curriculum_states import prioritized_observations, uniform_observations
 from rllib_prefvec.algorithm.resumable_env_runner import ResumableEnvRunner
+from rllib_prefvec.algorithm.weight_sync import sync_env_runner_weights
 from rllib_prefvec.constants import (
     CURRICULUM,
     CURRICULUM_CHANGED_FRACTION,
@@ -467,7 +467,7 @@ class PrefVeC(DQN):
         epsilon = self.schedule.exploration_epsilon(episodes_total)
         self._on_learners(lambda learner, e=epsilon: learner.set_epsilon(e))
         with self.metrics.log_time((TIMERS, SYNCH_WORKER_WEIGHTS_TIMER)):
-            self._sync_env_runner_weights()
+            sync_env_runner_weights(self)
         self._log_curriculum()
         self._log_sampled_features()
 
@@ -510,22 +510,6 @@ class PrefVeC(DQN):
             self.metrics.aggregate(learner_results, key=LEARNER_RESULTS)
         with self.metrics.log_time((TIMERS, REPLAY_BUFFER_UPDATE_PRIOS_TIMER)):
             update_priorities_in_episode_replay_buffer(replay_buffer=self.local_replay_buffer, td_errors=priorities)
-
-    def _sync_env_runner_weights(self) -> None:
-        """The learner's inference weights (with the curriculum buffers) to every env runner.
-
-        Without remote env runners only the local one acts, and it is given the learner's state
-        directly: ``EnvRunnerGroup.sync_weights`` would first ``ray.put`` the whole state for remote
-        runners even when there are none, about 2 ms a training step on GridWorld.
-        """
-        group = self.env_runner_group
-        if group.num_remote_env_runners() or group.local_env_runner is None:
-            group.sync_weights(from_worker_or_learner_group=self.learner_group, inference_only=True)
-            return
-        state = self.learner_group.get_state(
-            components=COMPONENT_LEARNER + "/" + COMPONENT_RL_MODULE, inference_only=True
-        )[COMPONENT_LEARNER]
-        group.local_env_runner.set_state({key: state[key] for key in (COMPONENT_RL_MODULE, WEIGHTS_SEQ_NO) if key in state})
 
     # Curriculum.
     def _switch_task(self, episodes_total: int) -> None:

@@ -1,0 +1,72 @@
+"""An RLlib baseline trial's env steps/s with the direct weight sync against RLlib's ``sync_weights``, in turns.
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/weight_sync_speed.py [--env merge] [--algo dqn] \
+        [--warm-up 3000] [--calls 10] [--blocks 6]
+
+One trial of the harness's config (0 env runners, no evaluation) is trained past the start of
+learning; then blocks of ``--calls`` ``train()`` calls alternate between the two ways of giving
+the local env runner the learner's weights (``rllib_prefvec.algorithm.weight_sync``). Both hand
+the runner the same state, so the run goes on as one run, and a machine that changes speed
+moves both sides alike.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import ray
+import torch
+
+import baselines.columnar_replay as columnar_replay
+from rllib_prefvec.harness.registry import get_env
+from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
+
+
+def rllib_sync(algo) -> None:
+    """What ``ColumnarReplayDQN`` did before: RLlib's ``sync_weights``, which ``ray.put``s the state first."""
+    algo.env_runner_group.sync_weights(from_worker_or_learner_group=algo.learner_group, inference_only=True)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="merge")
+    parser.add_argument("--algo", default="dqn", choices=["dqn", "sac"])
+    parser.add_argument("--warm-up", type=int, default=3000, help="env steps sampled before timing")
+    parser.add_argument("--calls", type=int, default=10, help="train() calls per block")
+    parser.add_argument("--blocks", type=int, default=6, help="timed blocks per side")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    ray.init(num_cpus=1, include_dashboard=False)
+    settings = TrialSettings(env=get_env(args.env), episodes=10**6, seed=0, num_env_runners=0)
+    algo = build_algorithm_config(args.algo, settings).evaluation(evaluation_interval=None).build_algo()
+    sides = {"direct": columnar_replay.sync_env_runner_weights, "rllib sync_weights": rllib_sync}
+    totals = {name: [0.0, 0.0] for name in sides}  # seconds, env steps
+
+    def steps(result) -> float:
+        return result["env_runners"]["num_env_steps_sampled_lifetime"]
+
+    try:
+        last = steps(algo.train())
+        while last < args.warm_up:
+            last = steps(algo.train())
+        for _ in range(args.blocks):
+            for name, sync in sides.items():
+                columnar_replay.sync_env_runner_weights = sync
+                started = time.perf_counter()
+                for _ in range(args.calls):
+                    now = steps(algo.train())
+                totals[name][0] += time.perf_counter() - started
+                totals[name][1] += now - last
+                last = now
+    finally:
+        algo.stop()
+        ray.shutdown()
+    rates = {name: env_steps / seconds for name, (seconds, env_steps) in totals.items()}
+    for name, rate in rates.items():
+        print(f"{args.algo} on {args.env}, {name}: {rate:.1f} env steps/s ({totals[name][1]:.0f} steps)")
+    print(f"direct / rllib = {rates['direct'] / rates['rllib sync_weights']:.3f}x")
+
+
+if __name__ == "__main__":
+    main()
