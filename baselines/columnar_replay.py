@@ -23,6 +23,8 @@ Both are RLlib's algorithms, learners, losses and RLModules unchanged. What diff
 - **Non-finite TD errors fail the step** before they become priorities (``check_td_errors_finite``).
 - **Without remote env runners the local one gets the learner's weights directly**
   (``rllib_prefvec.algorithm.weight_sync``), not through RLlib's ``sync_weights`` and its ``ray.put``.
+- **An update's sampling rounds are one env-runner call once ε has settled**
+  (``_can_sample_rounds_at_once``): the same steps, in fewer calls.
 """
 
 from __future__ import annotations
@@ -92,12 +94,18 @@ class ColumnarReplayTraining:
         config = self.config
         # RLlib's schedule: `store_weight` sampling rounds, then `sample_and_train_weight` updates.
         store_weight, sample_and_train_weight = calculate_rr_weights(config)
-        for _ in range(store_weight):
+        at_once = self._can_sample_rounds_at_once(store_weight)
+        for _ in range(1 if at_once else store_weight):
             with self.metrics.log_time((TIMERS, ENV_RUNNER_SAMPLING_TIMER)):
-                episodes, env_runner_results = synchronous_parallel_sample(
-                    worker_set=self.env_runner_group, concat=True, sample_timeout_s=config.sample_timeout_s,
-                    _uses_new_env_runners=True, _return_metrics=True,
-                )
+                if at_once:
+                    runner = self.env_runner_group.local_env_runner
+                    episodes = runner.sample(num_timesteps=store_weight * config.get_rollout_fragment_length())
+                    env_runner_results = [runner.get_metrics()]
+                else:
+                    episodes, env_runner_results = synchronous_parallel_sample(
+                        worker_set=self.env_runner_group, concat=True, sample_timeout_s=config.sample_timeout_s,
+                        _uses_new_env_runners=True, _return_metrics=True,
+                    )
             self.metrics.aggregate(env_runner_results, key=ENV_RUNNER_RESULTS)
             with self.metrics.log_time((TIMERS, REPLAY_BUFFER_ADD_DATA_TIMER)):
                 self.local_replay_buffer.add(episodes, owned=not self.env_runner_group.num_remote_env_runners())
@@ -125,6 +133,26 @@ class ColumnarReplayTraining:
                 update_priorities_in_episode_replay_buffer(replay_buffer=self.local_replay_buffer, td_errors=td_errors)
         with self.metrics.log_time((TIMERS, SYNCH_WORKER_WEIGHTS_TIMER)):
             sync_env_runner_weights(self)
+
+    def _can_sample_rounds_at_once(self, rounds: int) -> bool:
+        """Whether RLlib's ``rounds`` one-fragment sampling calls can be one call as long as all of them.
+
+        Between those calls nothing learns and no weights move, so the only thing a call boundary
+        changes is the step count RLlib hands the module for its ε schedule: the lifetime count
+        from the last iteration's start plus the steps of the current call. Once that count is past
+        the schedule's last point, ε is constant and one long call acts, draws and stores exactly
+        what the short calls would (``tests/test_columnar_baselines.py``), with 1/``rounds`` of
+        the per-call work: Merge's 10 updates per 250-step episode are one update per 3 fragments.
+        With remote env runners the buffer would get the runners' chunks in another order.
+        """
+        if rounds <= 1 or self.env_runner_group.num_remote_env_runners():
+            return False
+        runner = self.env_runner_group.local_env_runner
+        epsilon = getattr(self.config, "epsilon", None)
+        if runner is None or epsilon is None:
+            return False
+        last_change = epsilon[-1][0] if isinstance(epsilon, (list, tuple)) else 0
+        return runner.num_env_steps_sampled_lifetime >= last_change
 
     def _columnar_train_batch(self) -> MultiAgentBatch:
         """One train batch drawn by priority, as the columns RLlib's learner connector builds."""

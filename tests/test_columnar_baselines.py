@@ -172,6 +172,43 @@ def test_without_remote_runners_the_local_runner_gets_the_weights_rllibs_sync_wo
 
 @pytest.mark.integration
 @pytest.mark.single_core
+def test_sampling_an_updates_rounds_in_one_call_once_epsilon_settles_is_the_same_dqn_run(two_cpu_ray, monkeypatch):
+    import torch
+
+    at_once = ColumnarReplayDQN._can_sample_rounds_at_once
+
+    def run(allowed):
+        used = []
+        monkeypatch.setattr(ColumnarReplayDQN, "_can_sample_rounds_at_once",
+                            lambda algo, rounds: used.append(allowed and at_once(algo, rounds)) or used[-1])
+        # Batches of 32, fragments of 8, one update per 3 fragments; ε falls to 0.1 by step 200, so
+        # the runs first sample fragment by fragment, then (if allowed) 24 steps at once.
+        config = small_chain_config(DQNConfig, ColumnarReplayDQN, training_intensity=32 / 24,
+                                    epsilon=[(0, 0.5), (200, 0.1)])
+        algo = config.build_algo()
+        try:
+            for _ in range(8):
+                result = algo.train()
+            buffer = algo.local_replay_buffer
+            stored = (list(buffer._indices), {name: column.copy() for name, column in buffer._columns.items()})
+            weights = [p.detach().clone() for p in algo.learner_group._learner.module[DEFAULT_MODULE_ID].parameters()]
+            return weights, result["env_runners"]["num_env_steps_sampled_lifetime"], stored, used
+        finally:
+            algo.stop()
+
+    rounds, steps, stored, used = run(False)
+    at_once_weights, steps_again, stored_again, used_again = run(True)
+    assert not any(used) and used_again[0] is False and any(used_again)  # fragment by fragment while ε moves
+    assert steps == steps_again > 200
+    assert len(stored[0]) == steps and stored[1] and stored[0] == stored_again[0]
+    assert stored[1].keys() == stored_again[1].keys()
+    for name, column in stored[1].items():
+        np.testing.assert_array_equal(column, stored_again[1][name], err_msg=name)
+    assert all(torch.equal(a, b) for a, b in zip(rounds, at_once_weights))
+
+
+@pytest.mark.integration
+@pytest.mark.single_core
 def test_a_diverged_learner_fails_the_step_before_its_td_errors_reach_the_priorities(two_cpu_ray):
     # SAC, because RLlib's DQN loss turns NaN Q-values into 0 (`nan_to_num`) before its TD errors.
     config = small_chain_config(SACConfig, ColumnarReplaySAC)
