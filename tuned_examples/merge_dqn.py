@@ -8,14 +8,12 @@ prioritized replay of 500,000 (baselines/rllib_baselines.py: dqn_config).
 How to run (the paper's budget is 300,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/merge_dqn.py [--episodes 300000] [--seed 0] [--num-env-runners 2]
 
-Results to expect (docs/results-merge.md, 3 seeds, 1,000 episodes, 2026-12-16): at 1,000 episodes it
-has not stalled yet in two of three seeds: final 0.473 ± 0.336 success and 0.173 ± 0.127
-collisions (seeds 1 and 2: 0.68 and 0.74 success with 0.30 and 0.22 collisions; seed 0: 0.00 /
-0.00). In the paper (300,000 episodes) PrefVeC_D reaches significantly higher success than DQN,
-which was not run here (docs/cluster.md has the cluster commands).
-These ran on the Merge env as it was before commit e1644b0, which gave it the published scenario's
-lanes, highway cars (braking at most 0.5 m/s²) and demand: fixed policies collide about twice as
-often there (docs/design.md, "Environments").
+Results to expect (docs/results-merge.md, "The published scenario, 10,000 episodes", 2026-12-24):
+at 10,000 episodes and w_T = [-1e6, 1], seed 0's greedy policy waits in 15 of its 20 evaluation
+rounds and collides in most episodes of the others (0.24 / 0.62, 0.32 / 0.42 and 0.32 / 0.66 between
+8,001 and 9,500 episodes); it ends at 0.00 success and 0.06 collisions. Seeds 1-2 have not
+finished. That trial took 130.9 min on one core: its waiting episodes run to the 250-step limit.
+In the paper (300,000 episodes) PrefVeC_D reaches significantly higher success than DQN.
 """
 
 import sys

@@ -16,17 +16,13 @@ The config this runs (rllib_prefvec/algorithm/variants.py), with the paper's def
 How to run (the paper's budget is 300,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/merge_prefvec_d.py [--episodes 300000] [--seed 0] [--num-env-runners 2]
 
-Results to expect (docs/results-merge.md, 3 seeds, 1,000 episodes, 2026-12-16): not yet the paper's.
-At 1,000 episodes (0.33 % of the paper's budget, ~167 per task) the evaluation under w_T ends at
-0.040 ± 0.057 success and 0.020 ± 0.028 collisions: it rarely collides and rarely finishes. Its
-dynamic curricula stay flat (w_collision -4.4 to -7.1 before w_T). At 10,000 episodes and
-w_collision -1e6 (seed 0, 2026-12-22) it ends at 0.02 / 0.00: GPI waits on the ramp, below its
-first head alone (0.38 / 0.02), because the 1e6 collision term ranks the actions. That trial took
-46.4 min on one core, so the paper's 300,000 episodes take about a day per trial on this machine;
-docs/cluster.md projects a cluster.
-These ran on the Merge env as it was before commit e1644b0, which gave it the published scenario's
-lanes, highway cars (braking at most 0.5 m/s²) and demand: fixed policies collide about twice as
-often there (docs/design.md, "Environments").
+Results to expect (docs/results-merge.md, "The published scenario, 10,000 episodes", 2026-12-24):
+not yet the paper's. At 10,000 episodes (3.3 % of the paper's budget; 6 tasks of 1,667) and
+w_T = [-1e6, 1], seed 0 ends at 0.04 success and 0.00 collisions under GPI, 0.00-0.12 success in
+every round: it waits on the ramp. Its curriculum is 0 -> -11.18 -> -227.60 -> -394.16 -> -1,150.95
+-> -1e6, and of its heads alone only the first, trained without the collision penalty, merges
+(0.30 / 0.06). Seeds 1-2 have not finished. That trial took 55.2 min on one core, so the paper's
+300,000 episodes take about a day per trial on this machine; docs/cluster.md projects a cluster.
 """
 
 import sys
