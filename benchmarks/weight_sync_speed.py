@@ -13,12 +13,12 @@ moves both sides alike.
 from __future__ import annotations
 
 import argparse
-import time
 
 import ray
 import torch
 
 import baselines.columnar_replay as columnar_replay
+from alternating_blocks import alternate_blocks, env_steps
 from rllib_prefvec.harness.registry import get_env
 from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
 
@@ -41,32 +41,18 @@ def main() -> None:
     settings = TrialSettings(env=get_env(args.env), episodes=10**6, seed=0, num_env_runners=0)
     algo = build_algorithm_config(args.algo, settings).evaluation(evaluation_interval=None).build_algo()
     sides = {"direct": columnar_replay.sync_env_runner_weights, "rllib sync_weights": rllib_sync}
-    totals = {name: [0.0, 0.0] for name in sides}  # seconds, env steps
-
-    def steps(result) -> float:
-        return result["env_runners"]["num_env_steps_sampled_lifetime"]
-
     try:
-        last = steps(algo.train())
-        while last < args.warm_up:
-            last = steps(algo.train())
-        for _ in range(args.blocks):
-            for name, sync in sides.items():
-                columnar_replay.sync_env_runner_weights = sync
-                started = time.perf_counter()
-                for _ in range(args.calls):
-                    now = steps(algo.train())
-                totals[name][0] += time.perf_counter() - started
-                totals[name][1] += now - last
-                last = now
+        steps = env_steps(algo.train())
+        while steps < args.warm_up:
+            steps = env_steps(algo.train())
+        switches = {name: (lambda sync=sync: setattr(columnar_replay, "sync_env_runner_weights", sync))
+                    for name, sync in sides.items()}
+        print(f"{args.algo} on {args.env}:")
+        rates = alternate_blocks(algo, switches, args.calls, args.blocks, steps)
     finally:
         algo.stop()
         ray.shutdown()
-    rates = {name: env_steps / seconds for name, (seconds, env_steps) in totals.items()}
-    for name, rate in rates.items():
-        print(f"{args.algo} on {args.env}, {name}: {rate:.1f} env steps/s ({totals[name][1]:.0f} steps)")
     print(f"direct / rllib = {rates['direct'] / rates['rllib sync_weights']:.3f}x")
-
 
 if __name__ == "__main__":
     main()
