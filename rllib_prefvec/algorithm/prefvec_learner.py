@@ -49,6 +49,7 @@ from ray.rllib.utils.typing import ModuleID
 from rllib_prefvec.constants import PHI, PRIORITY_MEAN_KEY, PSI, PSI_TARGET_NEXT, SF_LOSS_KEY
 from rllib_prefvec.gpi import sf_priorities
 from rllib_prefvec.algorithm.active_rows_adam import ActiveRowsAdam
+from rllib_prefvec.algorithm.finite_gradients import all_finite, apply_if_finite
 from rllib_prefvec.algorithm.prefvec_loss import successor_features_td_loss
 from rllib_prefvec.algorithm.successor_features_module import SuccessorFeaturesTorchModule
 
@@ -228,15 +229,8 @@ class PrefVeCTorchLearner(TorchLearner):
         ``after_gradient_based_update``), so "every N updates" holds for any number of minibatches
         per call.
         """
-        if self._grad_scalers is None and self._lr_scheduler_classes is None and self._all_finite(gradients_dict):
-            # RLlib's own path checks every gradient tensor for nan/inf twice, one `isfinite` pass
-            # each: with six heads' stacked weights that cost more than Adam. One total norm is
-            # finite exactly when every element is, so only a non-finite step takes RLlib's path.
-            for param_ref, grad in gradients_dict.items():
-                self._params[param_ref].grad = grad
-            for optimizer in self._named_optimizers.values():
-                optimizer.step()
-        else:
+        # One finiteness check where RLlib's method makes two per tensor (`finite_gradients`).
+        if not apply_if_finite(self, gradients_dict, self._all_finite):
             super().apply_gradients(gradients_dict)
         self._gradient_steps += 1
         if self._gradient_steps - self._gradient_steps_at_last_sync >= self.config.target_network_update_freq:
@@ -250,11 +244,7 @@ class PrefVeCTorchLearner(TorchLearner):
         ``ActiveRowsAdam`` never reads them.
         """
         rows = self.module[DEFAULT_MODULE_ID].unwrapped().active_rows()
-        grads = [grad[rows] for grad in gradients_dict.values() if grad is not None]
-        if not grads:
-            return True
-        # torch's `get_total_norm` on one device and dtype, without its grouping of the tensors by both.
-        return bool(torch.linalg.vector_norm(torch.stack(torch._foreach_norm(grads))).isfinite())
+        return all_finite([grad[rows] for grad in gradients_dict.values() if grad is not None])
 
     @override(TorchLearner)
     def _get_clip_function(self) -> Callable:
