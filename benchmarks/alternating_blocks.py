@@ -16,6 +16,19 @@ def env_steps(result: dict) -> float:
     return result["env_runners"]["num_env_steps_sampled_lifetime"]
 
 
+def train_until(algo, warm_up_env_steps: float) -> float:
+    """``train()`` until at least ``warm_up_env_steps`` env steps are sampled (at least once); the count reached."""
+    steps = env_steps(algo.train())
+    while steps < warm_up_env_steps:
+        steps = env_steps(algo.train())
+    return steps
+
+
+def attribute_switches(owner, attribute: str, sides: dict[str, object]) -> dict[str, Callable[[], None]]:
+    """One switch per side, each setting ``owner.attribute`` to that side's value."""
+    return {name: (lambda value=value: setattr(owner, attribute, value)) for name, value in sides.items()}
+
+
 def alternate_blocks(algo, sides: dict[str, Callable[[], None]], calls: int, blocks: int,
                      steps_so_far: float) -> dict[str, float]:
     """Env steps/s per side: ``blocks`` rounds, each side's switch then ``calls`` ``train()`` calls, in order."""

@@ -25,7 +25,7 @@ import ray
 import torch
 from ray.rllib.core import DEFAULT_MODULE_ID
 
-from alternating_blocks import alternate_blocks, env_steps
+from alternating_blocks import alternate_blocks, attribute_switches, env_steps
 from baselines.columnar_replay import ColumnarReplayDQN
 from rllib_prefvec.harness.registry import get_env
 from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
@@ -53,22 +53,18 @@ def main() -> None:
     parser.add_argument("--blocks", type=int, default=4, help="blocks per side (alternate)")
     args = parser.parse_args()
     sides = {"one": ColumnarReplayDQN._can_sample_rounds_at_once, "rllib": lambda algo, rounds: False}
-
-    def use(name: str) -> None:
-        ColumnarReplayDQN._can_sample_rounds_at_once = sides[name]
-
     torch.set_num_threads(1)
     ray.init(num_cpus=1, include_dashboard=False)
     settings = TrialSettings(env=get_env(args.env), episodes=10**6, seed=0, num_env_runners=0)
     algo = build_algorithm_config("dqn", settings).evaluation(evaluation_interval=None).build_algo()
     try:
         if args.rounds != "alternate":
-            use(args.rounds)
+            ColumnarReplayDQN._can_sample_rounds_at_once = sides[args.rounds]
         for _ in range(args.warm_up):
             algo.train()
         steps = env_steps(algo.train())
         if args.rounds == "alternate":
-            rates = alternate_blocks(algo, {name: (lambda name=name: use(name)) for name in sides},
+            rates = alternate_blocks(algo, attribute_switches(ColumnarReplayDQN, "_can_sample_rounds_at_once", sides),
                                      args.calls, args.blocks, steps)
             print(f"one / rllib = {rates['one'] / rates['rllib']:.3f}x")
         else:

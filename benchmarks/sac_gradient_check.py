@@ -18,7 +18,7 @@ import ray
 import torch
 from ray.rllib.core.learner.torch.torch_learner import TorchLearner
 
-from alternating_blocks import alternate_blocks, env_steps
+from alternating_blocks import alternate_blocks, attribute_switches, train_until
 from baselines.sac_learner import CheckpointedAlphaSACTorchLearner
 from rllib_prefvec.harness.registry import get_env
 from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
@@ -36,11 +36,8 @@ def main() -> None:
     algo = build_algorithm_config("sac", settings).evaluation(evaluation_interval=None).build_algo()
     sides = {"one check": CheckpointedAlphaSACTorchLearner.apply_gradients, "rllib": TorchLearner.apply_gradients}
     try:
-        steps = env_steps(algo.train())
-        while steps < args.warm_up:
-            steps = env_steps(algo.train())
-        switches = {name: (lambda method=method: setattr(CheckpointedAlphaSACTorchLearner, "apply_gradients", method))
-                    for name, method in sides.items()}
+        steps = train_until(algo, args.warm_up)
+        switches = attribute_switches(CheckpointedAlphaSACTorchLearner, "apply_gradients", sides)
         rates = alternate_blocks(algo, switches, args.calls, args.blocks, steps)
     finally:
         algo.stop()

@@ -18,7 +18,7 @@ import ray
 import torch
 
 import baselines.columnar_replay as columnar_replay
-from alternating_blocks import alternate_blocks, env_steps
+from alternating_blocks import alternate_blocks, attribute_switches, train_until
 from rllib_prefvec.harness.registry import get_env
 from rllib_prefvec.harness.training import TrialSettings, build_algorithm_config
 
@@ -42,13 +42,10 @@ def main() -> None:
     algo = build_algorithm_config(args.algo, settings).evaluation(evaluation_interval=None).build_algo()
     sides = {"direct": columnar_replay.sync_env_runner_weights, "rllib sync_weights": rllib_sync}
     try:
-        steps = env_steps(algo.train())
-        while steps < args.warm_up:
-            steps = env_steps(algo.train())
-        switches = {name: (lambda sync=sync: setattr(columnar_replay, "sync_env_runner_weights", sync))
-                    for name, sync in sides.items()}
+        steps = train_until(algo, args.warm_up)
         print(f"{args.algo} on {args.env}:")
-        rates = alternate_blocks(algo, switches, args.calls, args.blocks, steps)
+        rates = alternate_blocks(algo, attribute_switches(columnar_replay, "sync_env_runner_weights", sides),
+                                 args.calls, args.blocks, steps)
     finally:
         algo.stop()
         ray.shutdown()
