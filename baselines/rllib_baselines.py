@@ -194,8 +194,8 @@ def sac_config(settings) -> SACConfig:
                 # RLlib's replay ratio counts the total batch over all learners.
                 training_intensity=training_intensity_for(RLLIB_24_SAC_UPDATES_PER_ENV_STEP, settings.num_env_runners,
                                                           batch_size=RLLIB_24_SAC_TRAINING["train_batch_size_per_learner"]),
-                learner_class=CheckpointedAlphaSACTorchLearner,  # RLlib's leaves α out of checkpoints
             )
+            .learners(learner_class=CheckpointedAlphaSACTorchLearner)  # RLlib's leaves α out of checkpoints
             # 8-step fragments with the same update-to-step ratio as 2.4's 1-step fragments: the
             # ratio is what learning depends on, and 1-step fragments cost a training step per env step.
             .env_runners(rollout_fragment_length=ROLLOUT_FRAGMENT_LENGTH)
@@ -216,8 +216,8 @@ def sac_config(settings) -> SACConfig:
             num_steps_sampled_before_learning_starts=10 * PAPER_BATCH_SIZE,
             n_step=1,
             replay_buffer_config=paper_replay_buffer(),
-            learner_class=CheckpointedAlphaSACTorchLearner,
         )
+        .learners(learner_class=CheckpointedAlphaSACTorchLearner)
         .env_runners(rollout_fragment_length=ROLLOUT_FRAGMENT_LENGTH)
         .reporting(min_sample_timesteps_per_iteration=MIN_STEPS_PER_ITERATION)
         .rl_module(model_config=PAPER_MODEL)

@@ -239,7 +239,7 @@ def test_a_restored_sac_keeps_its_entropy_temperature(two_cpu_ray):
 
     from baselines.sac_learner import CheckpointedAlphaSACTorchLearner
 
-    config = small_chain_config(SACConfig, ColumnarReplaySAC, learner_class=CheckpointedAlphaSACTorchLearner)
+    config = small_chain_config(SACConfig, ColumnarReplaySAC).learners(learner_class=CheckpointedAlphaSACTorchLearner)
     algo, restored = config.build_algo(), config.build_algo()
     try:
         for _ in range(4):

@@ -25,7 +25,7 @@ def test_finite_updates_learn_what_rllibs_apply_gradients_learns(two_cpu_ray, mo
     def trained(apply_gradients):
         monkeypatch.setattr(CheckpointedAlphaSACTorchLearner, "apply_gradients", apply_gradients)
         # Fixed-length iterations (SAC's last at least 1 s by default), so the runs are comparable.
-        config = small_chain_config(SACConfig, ColumnarReplaySAC, learner_class=CheckpointedAlphaSACTorchLearner)
+        config = small_chain_config(SACConfig, ColumnarReplaySAC).learners(learner_class=CheckpointedAlphaSACTorchLearner)
         algo = config.reporting(min_time_s_per_iteration=0).build_algo()
         try:
             for _ in range(4):
@@ -45,7 +45,7 @@ def test_finite_updates_learn_what_rllibs_apply_gradients_learns(two_cpu_ray, mo
 
 @pytest.mark.parametrize("bad", [float("nan"), float("inf")])
 def test_a_non_finite_gradient_goes_through_rllibs_zeroing(bad):
-    config = (SACConfig().environment(CHAIN_ID).training(learner_class=CheckpointedAlphaSACTorchLearner))
+    config = SACConfig().environment(CHAIN_ID).learners(learner_class=CheckpointedAlphaSACTorchLearner)
     env = gym.make(CHAIN_ID)
     learner = config.build_learner(env=env)
     references = list(learner._params)
