@@ -17,15 +17,12 @@ The config this runs (rllib_prefvec/algorithm/variants.py), with the paper's def
 How to run (the paper's budget is 300,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/merge_prefvec_s.py [--episodes 300000] [--seed 0] [--num-env-runners 2]
 
-Results to expect (docs/results-merge.md, 3 seeds, 1,000 episodes, 2026-12-16): not yet the paper's.
-At 1,000 episodes (0.33 % of the paper's budget, ~167 per task of the static list) the evaluation
-under w_T ends at 0.107 ± 0.047 success and 0.080 ± 0.043 collisions. These ran on the Merge env as
-it was before commit e1644b0, which gave it the published scenario's lanes, highway cars (braking at
-most 0.5 m/s²) and demand: fixed policies collide about twice as often there (docs/design.md,
-"Environments"). On the published scenario at 10,000 episodes (docs/results-merge.md, "The
-published scenario, 10,000 episodes") PrefVeC_S has not finished a seed yet; a PrefVeC_D trial of
-10,000 episodes there took 55.2 min on one core, so the paper's 300,000 episodes take about a day
-per trial on this machine; docs/cluster.md projects a cluster.
+Results to expect (docs/results-merge.md, "The published scenario, 10,000 episodes", 2026-12-24):
+not yet the paper's. At 10,000 episodes (3.3 % of the paper's budget; 6 tasks of 1,667) and
+w_T = [-1e6, 1], seed 1 scores 0.00-0.20 success in every evaluation round under GPI, its best
+0.16-0.20 in the third task (w_collision -50), and ends at 0.00 / 0.02. Seeds 0 and 2 have not
+finished. That trial took 78.5 min on one core, so the paper's 300,000 episodes take more than a
+day per trial on this machine; docs/cluster.md projects a cluster.
 """
 
 import sys
