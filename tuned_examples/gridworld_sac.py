@@ -13,9 +13,9 @@ How to run (the paper's budget is 20,000 episodes, 3 seeds):
 Results to expect (2026-12-23/24, the 2-core reference machine; see
 docs/results-gridworld.md, "Nine algorithms at 20,000 episodes, 3 seeds (archived)"):
 `matched`: 0.00 success and 0.00 collisions at 20,000 episodes in seeds 0, 1 and 2: it stands still.
-`paper`: 0.00 success and 0.00 collisions at 20,000 episodes in seeds 0 and 1 (seed 2 not finished;
-one update of [256, 256] networks per env step: 80.9 and 89.3 min on one core here, its training
-episodes mostly ending in an early collision).
+`paper`: 0.00 success and 0.00 collisions at 20,000 episodes in seeds 0, 1 and 2 (one update of
+[256, 256] networks per env step: 80.9, 89.3 and 105.7 min on one core here, its training episodes
+mostly ending in an early collision).
 """
 
 import sys
