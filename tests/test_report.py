@@ -7,8 +7,9 @@ import pandas as pd
 import pytest
 
 from rllib_prefvec.harness.cli import EXIT_BAD_INPUT, EXIT_OK, main
-from rllib_prefvec.harness.report import (curriculum_lines, load_trials, mean_curve, replay_share_table, rounds_table,
+from rllib_prefvec.harness.report import (curriculum_lines, load_trials, replay_share_table, rounds_table,
                                           summary_table, write_report)
+from rllib_prefvec.harness.report_plots import line_styles, mean_curve
 
 
 def write_trial(experiment, algo, seed, at_episodes, success, collision, tasks=None, replayed_collisions=None,
@@ -179,10 +180,44 @@ def test_a_trial_short_of_its_budget_is_left_out_while_other_seeds_have_finished
 
 
 def test_the_figure_draws_both_presets_of_a_baseline_in_its_colour_and_the_matched_one_dashed():
-    from rllib_prefvec.harness.report import line_styles
-
     styles = line_styles(["dqn", "ppo (paper)", "ppo (matched)", "ppo (matched), unfinished", "prefvec_d"])
     assert styles["ppo (paper)"]["color"] == styles["ppo (matched)"]["color"] == \
         styles["ppo (matched), unfinished"]["color"]
     assert (styles["ppo (paper)"]["linestyle"], styles["ppo (matched)"]["linestyle"]) == ("-", "--")
     assert len({styles[label]["color"] for label in ("dqn", "ppo (paper)", "prefvec_d")}) == 3
+
+
+def test_label_by_makes_experiments_at_other_settings_rows_side_by_side(tmp_path, capsys):
+    # The paper's Fig. 2c: DQN at w_collision -1000 and -1e6, seed 0 each, and the ego at rest at -1e6.
+    at_1000, at_1e6, at_rest = (tmp_path / f"compare_gridworld_{name}" for name in ("a", "b", "c"))
+    write_trial(at_1000, "dqn", 0, [100, 200], [0.0, 0.4], [0.0, 0.2], env_options={"target_preference": [-1000, 1]})
+    write_trial(at_1000, "dqn", 1, [100, 200], [0.0, 0.6], [0.0, 0.0], env_options={"target_preference": [-1000, 1]})
+    write_trial(at_1e6, "dqn", 0, [100, 200], [0.0, 0.1], [0.0, 0.0], env_options={"target_preference": [-1e6, 1.0]})
+    write_trial(at_rest, "dqn", 0, [100, 200], [0.0, 0.0], [0.0, 0.0],
+                env_options={"target_preference": [-1000000, 1], "initial_ego_speed_ms": 0})
+    out = tmp_path / "report"
+    dirs = [str(at_1000), str(at_1e6), str(at_rest)]
+    assert main(["report", *dirs, "--out", str(out), "--label-by", "target_preference",
+                 "--label-by", "initial_ego_speed_ms"]) == EXIT_OK
+    table = pd.read_csv(out / "gridworld.csv").set_index("algorithm")
+    assert table["final eval success"].to_dict() == {
+        "dqn, target_preference=[-1000, 1], initial_ego_speed_ms=default": "0.500 ± 0.100",
+        "dqn, target_preference=[-1e6, 1], initial_ego_speed_ms=default": "0.100 ± 0.000",
+        "dqn, target_preference=[-1e6, 1], initial_ego_speed_ms=0": "0.000 ± 0.000"}
+    rounds = pd.read_csv(out / "gridworld_rounds.csv")
+    assert rounds.groupby("algorithm").size().to_dict() == {label: n for label, n in zip(table.index, (4, 2, 2))}
+    capsys.readouterr()
+    # Without the setting that differs they are still refused, and the error names the way out.
+    assert main(["report", *dirs, "--out", str(out), "--label-by", "initial_ego_speed_ms"]) == EXIT_BAD_INPUT
+    assert "--label-by the setting that differs" in capsys.readouterr().err
+    assert main(["report", *dirs, "--out", str(out), "--label-by", "target_preferences"]) == EXIT_BAD_INPUT
+    err = capsys.readouterr().err
+    assert "--label-by target_preferences: no trial sets target_preferences" in err and err.count("\n") == 1
+
+
+def test_label_by_rows_get_their_own_colours_while_presets_share_one():
+    styles = line_styles(["dqn, target_preference=[-100, 1]", "dqn, target_preference=[-1e6, 1]",
+                          "ppo (paper), rho=0.1", "ppo (matched), rho=0.1", "ppo (matched), rho=0.1, unfinished"])
+    assert styles["dqn, target_preference=[-100, 1]"]["color"] != styles["dqn, target_preference=[-1e6, 1]"]["color"]
+    assert styles["ppo (paper), rho=0.1"]["color"] == styles["ppo (matched), rho=0.1, unfinished"]["color"]
+    assert styles["ppo (matched), rho=0.1"]["linestyle"] == "--"

@@ -122,6 +122,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="the experiment folder `prefvec compare` printed; several are reported as one")
     report.add_argument("--out", default=None,
                         help="output folder (default: <experiment>/report; needed for several experiments)")
+    report.add_argument("--label-by", action="append", default=[], metavar="SETTING",
+                        help="rows (and lines) per value of this setting, e.g. target_preference for "
+                             "experiments run at different w_T; an env option, a PrefVeC or baseline "
+                             "override, or episodes ...; repeat for several")
 
     archive = commands.add_parser("archive", help="a small copy of experiments' finished trials, for `prefvec report`")
     archive.add_argument("experiment", nargs="+", help="experiment folders `prefvec compare` printed")
@@ -171,7 +175,7 @@ def _report(args: argparse.Namespace) -> int:
     from rllib_prefvec.harness.report import write_report
 
     try:
-        written = write_report(args.experiment, args.out)
+        written = write_report(args.experiment, args.out, tuple(args.label_by))
     except (ValueError, FileNotFoundError, NotADirectoryError) as error:
         print(f"prefvec report: error: {error}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -18,11 +18,11 @@ import pandas as pd
 from rllib_prefvec.harness.results import (episodes_to_threshold, evaluation_rounds, load_progress, mean_std,
                                            recorded_stop_at)
 from rllib_prefvec.harness.registry import algorithm_label
+from rllib_prefvec.harness.report_plots import CurriculumLine, plot_comparison, plot_curricula, plot_replay_share
 
 TABLE_COLUMNS = ("algorithm", "seeds", "final eval success", "final eval collisions", "best eval success",
                  "best eval collisions", "episodes to success ≥ 90% & collisions ≤ 2%",
                  "final training success", "final training collisions", "wall time per run")
-CURVE_POINTS = 100
 # Seeds of one row must have run alike: experiments reported together must agree on these params.
 SAME_SETTINGS = ("episodes", "stop_at_episodes", "env_options", "time_limit", "prefvec_training", "prefvec_curriculum",
                  "omnisafe_settings", "rllib_settings", "eval_interval_episodes", "eval_episodes")
@@ -146,75 +146,6 @@ def markdown_table(table: pd.DataFrame, columns: tuple[str, ...] = TABLE_COLUMNS
     return "\n".join(lines) + "\n"
 
 
-def mean_curve(rounds: list[pd.DataFrame], column: str, points: int = CURVE_POINTS) -> tuple[np.ndarray, ...]:
-    """(episodes, mean, std) of an evaluation ``column`` over seeds, on the episodes all seeds cover.
-
-    Seeds evaluate at slightly different episode counts, so each is interpolated onto one grid.
-    """
-    usable = [r for r in rounds if len(r)]
-    if not usable:
-        return np.array([]), np.array([]), np.array([])
-    start = max(r["at_episodes"].iloc[0] for r in usable)
-    end = min(r["at_episodes"].iloc[-1] for r in usable)
-    grid = np.linspace(start, end, points) if end > start else np.array([float(end)])
-    values = np.stack([np.interp(grid, r["at_episodes"], r[column]) for r in usable])
-    return grid, values.mean(axis=0), values.std(axis=0)
-
-
-def line_styles(labels: list[str]) -> dict[str, dict[str, str]]:
-    """A colour per algorithm and a line style per baseline preset: ``ppo (paper)`` solid and
-    ``ppo (matched)`` dashed in one colour, so the two presets read as one baseline."""
-    import matplotlib
-
-    bases = list(dict.fromkeys(label.split(" ")[0].split(",")[0] for label in labels))
-    palette = matplotlib.colormaps["tab10"].colors
-    return {label: {"color": palette[bases.index(label.split(" ")[0].split(",")[0]) % len(palette)],
-                    "linestyle": "--" if "(matched)" in label else "-"} for label in labels}
-
-
-def plot_comparison(trials: list[Trial], env: str, path: Path) -> None:
-    """The paper's Fig. 2 layout: collision rate on top, success rate below, x = training episodes."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    groups = {algo: group for (group_env, algo), group in _groups(trials).items() if group_env == env}
-    styles = line_styles(list(groups))
-    figure, (top, bottom) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
-    for algo, group in groups.items():
-        for axis, column in ((top, "collision_rate"), (bottom, "success_rate")):
-            episodes, mean, std = mean_curve([t.rounds for t in group], column)
-            if episodes.size:
-                seeds = f"{len(group)} seed{'s' if len(group) > 1 else ''}"
-                axis.plot(episodes, mean, label=f"{algo} ({seeds})", **styles[algo])
-                axis.fill_between(episodes, np.clip(mean - std, 0, 1), np.clip(mean + std, 0, 1),
-                                  color=styles[algo]["color"], alpha=0.15)
-    top.set_ylabel("collision rate")
-    bottom.set_ylabel("success rate")
-    bottom.set_xlabel("training episodes")
-    for axis in (top, bottom):
-        axis.set_ylim(-0.02, 1.02)
-        axis.grid(alpha=0.3)
-    top.set_title(f"{env}: evaluation under w_T (mean ± std over seeds)")
-    # Beside the axes: with nine algorithms and two presets a legend inside hides the curves.
-    top.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
-    figure.tight_layout()
-    figure.savefig(path, dpi=120, bbox_inches="tight")
-    plt.close(figure)
-
-
-@dataclass
-class CurriculumLine:
-    """One seed's preference component over training episodes, and where its tasks switched."""
-
-    seed: int
-    component: str
-    episodes: np.ndarray
-    values: np.ndarray
-    switch_episodes: np.ndarray
-
-
 def curriculum_lines(trials: list[Trial], env: str) -> dict[str, list[CurriculumLine]]:
     """Per PrefVeC algorithm on ``env``, each seed's moving preference components (all if none moves)."""
     lines: dict[str, list[CurriculumLine]] = {}
@@ -233,37 +164,6 @@ def curriculum_lines(trials: list[Trial], env: str) -> dict[str, list[Curriculum
                     trial.seed, column.removeprefix("curriculum/w/"), episodes,
                     progress[column].to_numpy(dtype=float), switches))
     return lines
-
-
-def plot_curricula(trials: list[Trial], env: str, path: Path) -> bool:
-    """One panel per PrefVeC algorithm: each seed's active preference over episodes, switches marked.
-
-    Returns False (and writes nothing) when the experiment has no PrefVeC trial for ``env``.
-    """
-    lines = curriculum_lines(trials, env)
-    if not lines:
-        return False
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    figure, axes = plt.subplots(len(lines), 1, sharex=True, squeeze=False, figsize=(7, 1.8 + 2.0 * len(lines)))
-    for axis, (algo, algo_lines) in zip(axes[:, 0], lines.items()):
-        for line in algo_lines:
-            drawn, = axis.step(line.episodes, line.values, where="post", label=f"seed {line.seed}: w_{line.component}")
-            at_switch = np.searchsorted(line.episodes, line.switch_episodes)
-            axis.plot(line.switch_episodes, line.values[at_switch], "o", color=drawn.get_color(), markersize=4)
-        axis.set_yscale("symlog", linthresh=1.0)
-        axis.set_ylabel(algo, fontsize="small")
-        axis.grid(alpha=0.3)
-        axis.legend(loc="lower left", fontsize="x-small")
-    axes[0, 0].set_title(f"{env}: active preference w per task (dots: task switches)")
-    axes[-1, 0].set_xlabel("training episodes")
-    figure.tight_layout()
-    figure.savefig(path, dpi=120)
-    plt.close(figure)
-    return True
 
 
 def replay_share_table(trials: list[Trial], env: str, feature: str = "collision") -> pd.DataFrame:
@@ -290,39 +190,44 @@ def replay_share_table(trials: list[Trial], env: str, feature: str = "collision"
     return pd.DataFrame(rows, columns=["algorithm", "task", "seeds", f"replayed {feature} share", "mean", "std"])
 
 
-def plot_replay_share(table: pd.DataFrame, env: str, path: Path, feature: str = "collision") -> bool:
-    """Grouped bars: per task, each PrefVeC algorithm's replayed ``feature`` share (± std over seeds)."""
-    if table.empty:
-        return False
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    algorithms, tasks = list(dict.fromkeys(table["algorithm"])), sorted(table["task"].unique())
-    width = 0.8 / len(algorithms)
-    figure, axis = plt.subplots(figsize=(7, 3.5))
-    for i, algo in enumerate(algorithms):
-        rows = table[table["algorithm"] == algo].set_index("task").reindex(tasks)
-        axis.bar(np.arange(len(tasks)) + (i - (len(algorithms) - 1) / 2) * width, rows["mean"], width,
-                 yerr=rows["std"], label=algo, capsize=3)
-    axis.set_xticks(np.arange(len(tasks)), [f"task {t}" for t in tasks])
-    axis.set_ylabel(f"share of replayed transitions\nwith {feature}")
-    axis.set_title(f"{env}: replayed {feature} transitions per task (mean ± std over seeds)")
-    axis.grid(alpha=0.3, axis="y")
-    axis.legend(fontsize="small")
-    figure.tight_layout()
-    figure.savefig(path, dpi=120)
-    plt.close(figure)
-    return True
-
-
-def load_experiments(experiment_dirs: list[str | Path]) -> list[Trial]:
+def load_experiments(experiment_dirs: list[str | Path], label_by: tuple[str, ...] = ()) -> list[Trial]:
     """The trials of several experiments as one set, e.g. seed 0 from one and seeds 1-2 from another.
 
-    Checked as ``check_reported_together`` says.
+    With ``label_by`` (setting names, e.g. ``("target_preference",)``) each trial's row label also
+    says its values of them, so runs that differ in them are rows side by side (the paper's Fig. 2c:
+    DQN at three collision penalties). Checked as ``check_reported_together`` says.
     """
-    return check_reported_together([(trial, d) for d in experiment_dirs for trial in load_trials(d)])
+    trials = [(trial, d) for d in experiment_dirs for trial in load_trials(d)]
+    for name in label_by:
+        if not any(setting_value(trial, name) is not None for trial, _ in trials):
+            raise ValueError(f"--label-by {name}: no trial sets {name} (an env option, a PrefVeC or "
+                             f"baseline override, or one of {', '.join(SAME_SETTINGS)})")
+    trials = [(replace(trial, algo=trial.algo + "".join(f", {name}={_label_value(setting_value(trial, name))}"
+                                                       for name in label_by)), d) for trial, d in trials]
+    return check_reported_together(trials)
+
+
+def setting_value(trial: Trial, name: str):
+    """What ``trial`` ran with for the setting ``name``: an override it was given (env option first,
+    then PrefVeC's and the baselines'), else a top-level setting (``episodes`` ...); None if unset."""
+    for overrides in OVERRIDE_SETTINGS:
+        if name in trial.settings.get(overrides, {}):
+            return trial.settings[overrides][name]
+    return trial.settings.get(name)
+
+
+def _label_value(value) -> str:
+    """A setting's value as a row label shows it: ``[-1e6, 1]``, ``0``, ``default`` when unset."""
+    if value is None:
+        return "default"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_label_value(v) for v in value) + "]"
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and float(value).is_integer():
+        digits = str(abs(int(value)))
+        if len(digits) > 5 and digits.rstrip("0") == "1":  # -1000000 as -1e6
+            return f"{'-' if value < 0 else ''}1e{len(digits) - 1}"
+        return str(int(value))
+    return str(value)
 
 
 def check_reported_together(trials_and_origins: list[tuple[Trial, str | Path]]) -> list[Trial]:
@@ -333,16 +238,17 @@ def check_reported_together(trials_and_origins: list[tuple[Trial, str | Path]]) 
     """
     trials, origin, row_settings = [], {}, {}
     for trial, experiment_dir in trials_and_origins:
+        first = row_settings.setdefault((trial.env, trial.algo), (trial.settings, experiment_dir))
+        differing = sorted(name for name in SAME_SETTINGS if trial.settings.get(name) != first[0].get(name))
         key = (trial.env, trial.algo, trial.seed)
-        if key in origin:
+        if key in origin and not differing:
             raise ValueError(f"{trial.algo} seed {trial.seed} on {trial.env} is in both {origin[key]} and "
                              f"{experiment_dir}: report each trial once")
         origin[key] = experiment_dir
-        first = row_settings.setdefault((trial.env, trial.algo), (trial.settings, experiment_dir))
-        differing = sorted(name for name in SAME_SETTINGS if trial.settings.get(name) != first[0].get(name))
         if differing:
             raise ValueError(f"{trial.algo} on {trial.env} ran with other {', '.join(differing)} in "
-                             f"{experiment_dir} than in {first[1]}: one row averages seeds that ran alike")
+                             f"{experiment_dir} than in {first[1]}: one row averages seeds that ran alike "
+                             "(rows side by side: --label-by the setting that differs)")
         trials.append(trial)
     return trials
 
@@ -372,18 +278,20 @@ def left_out_note(left_out: list[Trial]) -> str:
     return f"\nLeft out, short of their episode budget while other seeds have finished: {names}.\n"
 
 
-def write_report(experiment_dirs: str | Path | list[str | Path], out_dir: str | Path | None = None) -> list[Path]:
+def write_report(experiment_dirs: str | Path | list[str | Path], out_dir: str | Path | None = None,
+                 label_by: tuple[str, ...] = ()) -> list[Path]:
     """Write ``<env>.md``, ``<env>.csv``, ``<env>_rounds.csv``, ``<env>_comparison.png``,
     ``<env>_curricula.png`` and, where PrefVeC logged its replay composition, ``<env>_replay.png``;
     return them.
 
-    ``experiment_dirs`` is one experiment folder or several reported as one (then ``out_dir`` is needed).
+    ``experiment_dirs`` is one experiment folder or several reported as one (then ``out_dir`` is needed);
+    ``label_by`` as ``load_experiments`` says.
     """
     if isinstance(experiment_dirs, (str, Path)):
         experiment_dirs = [experiment_dirs]
     if out_dir is None and len(experiment_dirs) > 1:
         raise ValueError("several experiments are reported as one: say where with --out")
-    every_trial = load_experiments(experiment_dirs)
+    every_trial = load_experiments(experiment_dirs, tuple(label_by))
     trials, left_out = reported_trials(every_trial)
     out = Path(out_dir) if out_dir is not None else Path(experiment_dirs[0]) / "report"
     out.mkdir(parents=True, exist_ok=True)
@@ -399,9 +307,11 @@ def write_report(experiment_dirs: str | Path | list[str | Path], out_dir: str | 
         (out / f"{env}.md").write_text(text)
         env_table.to_csv(out / f"{env}.csv", index=False)
         rounds_table(every_trial, env).to_csv(out / f"{env}_rounds.csv", index=False)
-        plot_comparison(trials, env, out / f"{env}_comparison.png")
+        rounds = {algo: [t.rounds for t in group] for (group_env, algo), group in _groups(trials).items()
+                  if group_env == env}
+        plot_comparison(rounds, env, out / f"{env}_comparison.png")
         written += [out / f"{env}.md", out / f"{env}.csv", out / f"{env}_rounds.csv", out / f"{env}_comparison.png"]
-        if plot_curricula(trials, env, out / f"{env}_curricula.png"):
+        if plot_curricula(curriculum_lines(trials, env), env, out / f"{env}_curricula.png"):
             written.append(out / f"{env}_curricula.png")
         if plot_replay_share(replay, env, out / f"{env}_replay.png"):
             written.append(out / f"{env}_replay.png")
