@@ -148,4 +148,3 @@ def plot_replay_share(table: pd.DataFrame, env: str, path: Path, feature: str = 
     figure.savefig(path, dpi=120)
     plt.close(figure)
     return True
-
