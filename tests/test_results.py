@@ -47,3 +47,26 @@ def test_results_are_read_by_name_from_result_json_where_a_resumed_progress_csv_
     assert progress["eval/success_rate"].tolist() == [0.5, 0.7] and "config/x" not in progress
     (tmp_path / "result.json").unlink()  # without it, the CSV as it is
     assert load_progress(tmp_path)["curriculum/w/collision"].tolist() == [0.0, 1.0]
+
+
+def test_a_resumed_trial_keeps_only_the_rows_of_the_run_that_went_on(tmp_path):
+    # Stopped after iteration 4, resumed from the checkpoint after iteration 2: iterations 3 and 4
+    # are reported twice, and the first time (task 1 at w -11) is the run the stop abandoned. A
+    # second stop after 6 goes back to 5. Iteration numbers, not episode counts, say which rows those are.
+    pd.DataFrame(
+        {
+            "training_iteration": [1, 2, 3, 4, 3, 4, 5, 6, 5, 6],
+            "episodes_total": [10, 20, 30, 40, 30, 41, 50, 60, 50, 61],
+            "curriculum/task": [0, 0, 1, 1, 1, 1, 1, 1, 1, 2],
+            "curriculum/w/collision": [0.0, 0.0, -11.0, -11.0, -1.0, -1.0, -1.0, -1.0, -1.0, -7.0],
+            "eval/at_episodes": [10, 10, 30, 40, 30, 41, 41, 60, 41, 61],
+            "eval/success_rate": [0.0, 0.0, 0.2, 0.3, 0.1, 0.4, 0.4, 0.9, 0.4, 0.5],
+            "eval/collision_rate": [0.0] * 10,
+        }
+    ).to_csv(tmp_path / "progress.csv", index=False)
+    progress = load_progress(tmp_path)
+    assert progress["training_iteration"].tolist() == [1, 2, 3, 4, 5, 6]
+    assert progress["curriculum/w/collision"].tolist() == [0.0, 0.0, -1.0, -1.0, -1.0, -7.0]
+    rounds = evaluation_rounds(progress)
+    assert rounds["at_episodes"].tolist() == [10, 30, 41, 61]
+    assert rounds["success_rate"].tolist() == [0.0, 0.1, 0.4, 0.5]  # not the abandoned 0.2, 0.3 and 0.9

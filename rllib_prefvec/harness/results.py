@@ -43,14 +43,29 @@ def load_progress(trial_dir: str | Path) -> pd.DataFrame:
     new result, under the header of the first run, so a result whose keys come back in another
     order after a restore lands in the wrong columns there (seen: a curriculum's w, whose restored
     metrics come back sorted by name).
+
+    A resumed trial also keeps the rows it reported after its last checkpoint and before the stop;
+    it reports those iterations again from the checkpoint, and they come out otherwise (its envs
+    restart). Only the rows of the run that went on are returned (``without_abandoned_rows``).
     """
     result_file = Path(trial_dir) / "result.json"
     if result_file.is_file() and result_file.stat().st_size > 0:
         rows = [json.loads(line) for line in result_file.read_text().splitlines() if line.strip()]
         for row in rows:
             row.pop("config", None)
-        return pd.json_normalize(rows, sep="/")
-    return pd.read_csv(Path(trial_dir) / "progress.csv")
+        return without_abandoned_rows(pd.json_normalize(rows, sep="/"))
+    return without_abandoned_rows(pd.read_csv(Path(trial_dir) / "progress.csv"))
+
+
+def without_abandoned_rows(progress: pd.DataFrame) -> pd.DataFrame:
+    """``progress`` less the rows a restore went back over: a row whose ``training_iteration`` a
+    later row reports again (or an earlier one) belongs to the run the stop abandoned."""
+    if "training_iteration" not in progress or progress.empty:
+        return progress
+    iterations = progress["training_iteration"].to_numpy(dtype=float)
+    # the smallest iteration reported after each row; a row stays if every later one is past it
+    later = np.append(np.minimum.accumulate(iterations[::-1])[::-1][1:], np.inf)
+    return progress[iterations < later].reset_index(drop=True)
 
 
 def evaluation_rounds(progress: pd.DataFrame) -> pd.DataFrame:
