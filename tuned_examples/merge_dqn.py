@@ -9,10 +9,11 @@ How to run (the paper's budget is 300,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/merge_dqn.py [--episodes 300000] [--seed 0] [--num-env-runners 2]
 
 Results to expect (docs/results-merge.md, "The published scenario, 10,000 episodes", 2026-12-24):
-at 10,000 episodes and w_T = [-1e6, 1], seed 0's greedy policy waits in 15 of its 20 evaluation
-rounds and collides in most episodes of the others (0.24 / 0.62, 0.32 / 0.42 and 0.32 / 0.66 between
-8,001 and 9,500 episodes); it ends at 0.00 success and 0.06 collisions. Seeds 1-2 have not
-finished. That trial took 130.9 min on one core: its waiting episodes run to the 250-step limit.
+at 10,000 episodes and w_T = [-1e6, 1], seeds 0 and 2 end at 0.04 +- 0.04 success and 0.29 +- 0.23
+collisions, and they part ways: seed 0's greedy policy waits in 15 of its 20 evaluation rounds and
+ends at 0.00 / 0.06; seed 2 sets off in 15 rounds, collides in 0.48-0.92 of the episodes of 13 of
+them and ends at 0.08 / 0.52. Seed 1, and DQN at -1,000 and -100, have not finished. The trials took
+130.9 and 53.8 min on one core: waiting episodes run to the 250-step limit.
 In the paper (300,000 episodes) PrefVeC_D reaches significantly higher success than DQN.
 """
 

@@ -21,7 +21,9 @@ not yet the paper's. At 10,000 episodes (3.3 % of the paper's budget; 6 tasks of
 w_T = [-1e6, 1], seed 0 ends at 0.04 success and 0.00 collisions under GPI, 0.00-0.12 success in
 every round: it waits on the ramp. Its curriculum is 0 -> -11.18 -> -227.60 -> -394.16 -> -1,150.95
 -> -1e6, and of its heads alone only the first, trained without the collision penalty, merges
-(0.30 / 0.06). Seeds 1-2 have not finished. That trial took 55.2 min on one core, so the paper's
+(0.30 / 0.06). At w_T = [-1000, 1] seed 0 waits too: 0.26 / 0.06 just after its first switch
+(2,001 episodes), 0.00 / 0.00 in every round from 5,000 on. Seeds 1-2 have not finished at either
+penalty. The trials took 55.2 and 46.4 min on one core, so the paper's
 300,000 episodes take about a day per trial on this machine; docs/cluster.md projects a cluster.
 """
 
