@@ -20,9 +20,10 @@ How to run (the paper's budget is 300,000 episodes, 3 seeds):
 Results to expect (docs/results-merge.md, "The published scenario, 10,000 episodes", 2026-12-24):
 not yet the paper's. At 10,000 episodes (3.3 % of the paper's budget; 6 tasks of 1,667) and
 w_T = [-1e6, 1], seed 1 scores 0.00-0.20 success in every evaluation round under GPI, its best
-0.16-0.20 in the third task (w_collision -50), and ends at 0.00 / 0.02. Seeds 0 and 2 have not
-finished. That trial took 78.5 min on one core, so the paper's 300,000 episodes take more than a
-day per trial on this machine; docs/cluster.md projects a cluster.
+0.16-0.20 in the third task (w_collision -50), and ends at 0.00 / 0.02; seed 2's best is 0.14 / 0.08
+in the first task, and it scores 0.00 / 0.00 in every round from 4,000 episodes on. Seed 0 has not
+finished. The trials took 78.5 and 57.7 min on one core, so the paper's 300,000 episodes take more
+than a day per trial on this machine; docs/cluster.md projects a cluster.
 """
 
 import sys
