@@ -9,7 +9,7 @@ import pytest
 from rllib_prefvec.harness.cli import EXIT_BAD_INPUT, EXIT_OK, main
 from rllib_prefvec.harness.report import (curriculum_lines, load_trials, replay_share_table, rounds_table,
                                           summary_table, write_report)
-from rllib_prefvec.harness.report_plots import line_styles, mean_curve
+from rllib_prefvec.harness.report_plots import comparison_figure, line_styles, mean_curve, plot_comparison
 
 
 def write_trial(experiment, algo, seed, at_episodes, success, collision, tasks=None, replayed_collisions=None,
@@ -221,3 +221,18 @@ def test_label_by_rows_get_their_own_colours_while_presets_share_one():
     assert styles["dqn, target_preference=[-100, 1]"]["color"] != styles["dqn, target_preference=[-1e6, 1]"]["color"]
     assert styles["ppo (paper), rho=0.1"]["color"] == styles["ppo (matched), rho=0.1, unfinished"]["color"]
     assert styles["ppo (matched), rho=0.1"]["linestyle"] == "--"
+
+
+def test_long_row_labels_widen_the_figure_and_leave_the_axes_their_width(tmp_path):
+    # Seven --label-by rows as long as Fig. 2c's: the legend beside the axes must not squeeze them.
+    rounds = pd.DataFrame({"at_episodes": [0, 500], "success_rate": [0.0, 0.5], "collision_rate": [0.2, 0.1]})
+    labels = [f"prefvec_d, target_preference=[-{10 ** k}, 1], initial_ego_speed_ms=default" for k in range(7)]
+    figure = comparison_figure({label: [rounds] for label in labels}, "merge")
+    width = figure.get_size_inches()[0]
+    top, bottom = figure.axes
+    assert min(top.get_position().width, bottom.get_position().width) * width > 5.5  # of the figure's 7 in
+    assert len(top.get_legend().get_texts()) == 7
+    # The saved image holds the legend: wider than the 7-inch figure at 120 dpi.
+    plot_comparison({label: [rounds] for label in labels}, "merge", tmp_path / "merge_comparison.png")
+    png = (tmp_path / "merge_comparison.png").read_bytes()
+    assert int.from_bytes(png[16:20], "big") > 1.5 * 7 * 120  # the IHDR width in pixels

@@ -58,11 +58,11 @@ def line_styles(labels: list[str]) -> dict[str, dict[str, str]]:
                     "linestyle": "--" if "(matched)" in label else "-"} for label in labels}
 
 
-def plot_comparison(rounds: dict[str, list[pd.DataFrame]], env: str, path: Path) -> None:
+def comparison_figure(rounds: dict[str, list[pd.DataFrame]], env: str):
     """The paper's Fig. 2 layout: collision rate on top, success rate below, x = training episodes.
 
     ``rounds`` holds, per row label, each seed's evaluation rounds (``at_episodes``, ``success_rate``,
-    ``collision_rate``); a line is their mean, the band ± one std.
+    ``collision_rate``); a line is their mean, the band ± one std. Returns the matplotlib figure.
     """
     import matplotlib
 
@@ -86,9 +86,21 @@ def plot_comparison(rounds: dict[str, list[pd.DataFrame]], env: str, path: Path)
         axis.set_ylim(-0.02, 1.02)
         axis.grid(alpha=0.3)
     top.set_title(f"{env}: evaluation under w_T (mean ± std over seeds)")
-    # Beside the axes: with nine algorithms and two presets a legend inside hides the curves.
-    top.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
+    # Beside the axes: with nine algorithms and two presets a legend inside hides the curves. Left out
+    # of tight_layout, so long --label-by labels do not squeeze the axes; back in for savefig's tight
+    # box, which then widens the image to hold it.
+    legend = top.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
+    legend.set_in_layout(False)
     figure.tight_layout()
+    legend.set_in_layout(True)
+    return figure
+
+
+def plot_comparison(rounds: dict[str, list[pd.DataFrame]], env: str, path: Path) -> None:
+    """Write :func:`comparison_figure` to ``path`` (PNG), the legend included."""
+    import matplotlib.pyplot as plt
+
+    figure = comparison_figure(rounds, env)
     figure.savefig(path, dpi=120, bbox_inches="tight")
     plt.close(figure)
 
