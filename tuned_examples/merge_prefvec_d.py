@@ -24,9 +24,9 @@ every round: it waits on the ramp. Its curriculum is 0 -> -11.18 -> -227.60 -> -
 (0.30 / 0.06). At w_T = [-1000, 1] seed 0 waits too: 0.26 / 0.06 just after its first switch
 (2,001 episodes), 0.00 / 0.00 in every round from 5,000 on. At w_T = [-100, 1] seed 0 sets off
 again once w_T is its task: 0.08-0.24 success from 5,001 episodes on, 0.12 / 0.02 at 10,000.
-With the ego starting at rest (env option initial_ego_speed_ms=0) and w_T = [-1e6, 1] seed 0 ends
-at 0.00 / 0.00, its best 0.12 / 0.02 at 9,000 episodes; its curriculum 0 -> -7.96 -> -7.97 -> -1e6.
-Seeds 1-2 have not finished. The trials took 46.4-60.3 min on one core, so the paper's
+With the ego starting at rest (env option initial_ego_speed_ms=0) and w_T = [-1e6, 1] seeds 0 and 1
+end at 0.02 +- 0.02 success and 0.03 +- 0.03 collisions; seed 0's curriculum 0 -> -7.96 -> -7.97
+-> -1e6. The other seeds have not finished. The trials took 46.4-60.3 min on one core, so the paper's
 300,000 episodes take about a day per trial on this machine; docs/cluster.md projects a cluster.
 """
 
