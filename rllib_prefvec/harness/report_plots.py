@@ -9,9 +9,13 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 CURVE_POINTS = 100
 
@@ -58,7 +62,7 @@ def line_styles(labels: list[str]) -> dict[str, dict[str, str]]:
                     "linestyle": "--" if "(matched)" in label else "-"} for label in labels}
 
 
-def comparison_figure(rounds: dict[str, list[pd.DataFrame]], env: str):
+def comparison_figure(rounds: dict[str, list[pd.DataFrame]], env: str) -> Figure:
     """The paper's Fig. 2 layout: collision rate on top, success rate below, x = training episodes.
 
     ``rounds`` holds, per row label, each seed's evaluation rounds (``at_episodes``, ``success_rate``,
