@@ -7,6 +7,9 @@ prioritized replay of 500,000 (baselines/rllib_baselines.py: dqn_config).
 
 How to run (the paper's budget is 300,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/merge_dqn.py [--episodes 300000] [--seed 0] [--num-env-runners 2]
+Fig. 2c's other collision penalties (-100, -1000) and the ego starting at rest, from the CLI:
+    .venv/bin/prefvec train --env merge --algo dqn --episodes 300000 --env-set 'target_preference=[-100,1]'
+    .venv/bin/prefvec train --env merge --algo dqn --episodes 300000 --env-set initial_ego_speed_ms=0
 
 Results to expect (docs/results-merge.md, "The published scenario, 10,000 episodes", 2026-12-24):
 at 10,000 episodes and w_T = [-1e6, 1], seeds 0 and 2 end at 0.04 +- 0.04 success and 0.29 +- 0.23

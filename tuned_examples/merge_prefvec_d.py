@@ -15,6 +15,9 @@ The config this runs (rllib_prefvec/algorithm/variants.py), with the paper's def
 
 How to run (the paper's budget is 300,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/merge_prefvec_d.py [--episodes 300000] [--seed 0] [--num-env-runners 2]
+Fig. 2c's other collision penalties (-100, -1000) and the ego starting at rest, from the CLI:
+    .venv/bin/prefvec train --env merge --algo prefvec_d --episodes 300000 --env-set 'target_preference=[-100,1]'
+    .venv/bin/prefvec train --env merge --algo prefvec_d --episodes 300000 --env-set initial_ego_speed_ms=0
 
 Results to expect (docs/results-merge.md, "The published scenario, 10,000 episodes", 2026-12-24):
 not yet the paper's. At 10,000 episodes (3.3 % of the paper's budget; 6 tasks of 1,667) and
