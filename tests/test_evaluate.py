@@ -170,3 +170,32 @@ def test_the_trials_seed_replays_its_own_evaluation(tmp_path, capsys):
     assert replayed["collision_rate"] == pytest.approx(float(row["eval/collision_rate"]))
     assert replayed["return_mean"] == pytest.approx(float(row["eval/episode_return_mean"]))
     assert json.loads((trial / "params.json").read_text())["seed"] == 0
+
+
+@pytest.mark.parametrize("evaluation_env_runners, worker_index", [(0, 0), (1, 1)])
+def test_every_evaluation_round_starts_from_the_seed_evaluate_uses(evaluation_env_runners, worker_index):
+    # RLlib's own evaluation env runner: the local one (index 0) or a trial's first remote one
+    # (index 1, as Merge trials evaluate). Intersection draws each scene from its seed, so equal
+    # first observations mean equal scenes.
+    from ray.rllib.algorithms.dqn import DQNConfig
+    from ray.rllib.env.single_agent_env_runner import SingleAgentEnvRunner
+
+    import gymnasium as gym
+
+    from rllib_prefvec.harness.library_evaluation import evaluation_env_seed
+
+    config = DQNConfig().environment("prefvec/Intersection-v0").debugging(seed=3)
+    config.in_evaluation = True
+    runner = SingleAgentEnvRunner(config=config, worker_index=worker_index)
+    try:
+        rounds = [[np.asarray(episode.get_observations(0)) for episode in runner.sample(num_episodes=3, explore=False)]
+                  for _ in range(2)]
+    finally:
+        runner.stop()
+    env = gym.make("prefvec/Intersection-v0")
+    firsts = [env.reset(seed=evaluation_env_seed(3, evaluation_env_runners))[0]] + [env.reset()[0] for _ in range(2)]
+    env.close()
+    assert not np.array_equal(firsts[0], firsts[1])  # the scenes differ, so equality below is not trivial
+    for round_firsts in rounds:
+        for ours, rllibs in zip(firsts, round_firsts):
+            np.testing.assert_array_equal(ours, rllibs)

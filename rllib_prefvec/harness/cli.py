@@ -138,7 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
                           help="a preference, comma-separated (e.g. -1000,1); repeat for several (default w_T)")
     evaluate.add_argument("--episodes", type=positive_int, default=100, help="episodes per (w, policy) (default 100)")
     evaluate.add_argument("--seed", type=non_negative_int, default=None,
-                          help="env seed (default the trial's: it replays the trial's first evaluation round)")
+                          help="env seed (default the trial's: it replays the episodes of the trial's evaluation rounds)")
     evaluate.add_argument("--policy", default="gpi",
                           help="comma-separated: gpi (all trained heads), last (the last head), task:K (default gpi)")
     evaluate.add_argument("--render", choices=("ansi", "rgb_array"), default=None,

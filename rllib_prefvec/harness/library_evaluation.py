@@ -9,9 +9,10 @@ policies compared here:
 - ``last``: the active (last) head alone;
 - ``task:K``: head K alone.
 
-Episodes come from the checkpoint's own env and env config. The env is seeded once, with
-``seed + 1,000,000`` (the offset RLlib gives evaluation env runners), and then drawn in sequence,
-so ``seed`` equal to the trial's seed replays the episodes of the trial's first evaluation round.
+Episodes come from the checkpoint's own env and env config. The env is seeded once, as RLlib
+seeds a trial's evaluation env runner (``evaluation_env_seed``), and then drawn in sequence. RLlib
+reseeds that runner at the start of every evaluation round, so every round sees the same scenes,
+and ``seed`` equal to the trial's seed replays them.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ class Library:
     env_config: dict
     target: np.ndarray
     seed: int
+    evaluation_env_runners: int = 0
 
     @property
     def trained_tasks(self) -> int:
@@ -80,7 +82,18 @@ def load_library(path: str | Path) -> Library:
     module.eval()
     return Library(checkpoint=checkpoint, module=module, env_id=str(config["env"]),
                    env_config=dict(config.get("env_config") or {}),
-                   target=module.target_preference.numpy().astype(np.float64), seed=int(config.get("seed") or 0))
+                   target=module.target_preference.numpy().astype(np.float64), seed=int(config.get("seed") or 0),
+                   evaluation_env_runners=int(config.get("evaluation_num_env_runners") or 0))
+
+
+def evaluation_env_seed(trial_seed: int, evaluation_env_runners: int) -> int:
+    """The seed a trial's evaluation env is reset with at the start of every evaluation round.
+
+    RLlib seeds an evaluation env runner with the trial's seed + 1,000,000 + its worker index (0
+    for the trial's own, local runner; 1 for the first remote one, which Merge trials evaluate on)
+    and, sampling a number of episodes, resets its env with that seed each time it is asked.
+    """
+    return trial_seed + EVAL_SEED_OFFSET + (1 if evaluation_env_runners > 0 else 0)
 
 
 def check_preference(w: Sequence[float] | None, target: np.ndarray) -> np.ndarray:
@@ -124,7 +137,8 @@ def check_video_path(video: str | Path | None) -> Path | None:
 
 def run_episodes(library: Library, w: np.ndarray, heads: list[int], episodes: int, seed: int,
                  recorder=None) -> dict[str, float]:
-    """Greedy episodes of GPI over ``heads`` under ``w``: outcome rates and mean return under w."""
+    """Greedy episodes of GPI over ``heads`` under ``w``, the env seeded as for trial seed ``seed``:
+    outcome rates and mean return under w."""
     import torch
 
     from rllib_prefvec.envs.time_limit import make_with_time_limit
@@ -136,7 +150,7 @@ def run_episodes(library: Library, w: np.ndarray, heads: list[int], episodes: in
     collisions = successes = 0
     returns = []
     try:
-        obs, _ = env.reset(seed=seed + EVAL_SEED_OFFSET)
+        obs, _ = env.reset(seed=evaluation_env_seed(seed, library.evaluation_env_runners))
         for episode in range(episodes):
             episode_return, done = 0.0, False
             if recorder is not None:
@@ -169,8 +183,9 @@ def evaluate(checkpoint: str | Path, w: Sequence[float] | Sequence[Sequence[floa
         checkpoint: a checkpoint folder of ``prefvec train``/``compare``, or the trial folder holding it.
         w: one preference (d weights) or a list of them; default the env's w_T.
         episodes: greedy episodes per (w, policy).
-        seed: the env is seeded with ``seed + 1,000,000``; default the trial's seed, which replays
-            the episodes of its first evaluation round.
+        seed: the env is seeded as a trial of this seed seeds its evaluation env
+            (``evaluation_env_seed``); default the trial's own seed, which replays the episodes
+            of every one of its evaluation rounds.
         policies: ``"gpi"``, ``"last"`` or ``"task:K"`` (see the module docstring).
         video: a ``.gif`` or ``.mp4`` file to record the first ``video_episodes`` of the first (w, policy).
         video_episodes: episodes recorded into ``video`` (or printed with ``render="ansi"``).
