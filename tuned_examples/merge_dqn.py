@@ -18,9 +18,10 @@ ends at 0.00 / 0.06; seed 2 sets off in 15 rounds, collides in 0.48-0.92 of the 
 them and ends at 0.08 / 0.52. At w_T = [-1000, 1] seed 2 sets off more and collides less: its best
 round 0.48 / 0.32, 0.02 / 0.02 at 10,000, ahead of PrefVeC_D seed 0 there (0.00 / 0.00). At
 w_T = [-100, 1] seeds 0 and 1 end at 0.32 +- 0.04 / 0.06 +- 0.04 (seed 0's best round 0.50 /
-0.24), ahead of PrefVeC_D's three seeds there on mean success (0.17 +- 0.09 / 0.01 +- 0.01). With the ego starting at
-rest (w_T = [-1e6, 1]) seeds 0-2 set off and collide, 0.43 +- 0.07 success and 0.57 +- 0.07
-collisions at 10,000; seeds 0 and 2 end as always speeding up does on their evaluation scenes. The other seeds have not
+0.24), ahead of PrefVeC_D's three seeds there on mean success (0.17 +- 0.09 / 0.01 +- 0.01).
+With the ego starting at rest (w_T = [-1e6, 1]) seeds 0-2 set off and collide, 0.43 +- 0.07
+success and 0.57 +- 0.07 collisions at 10,000; seeds 0 and 2 end as always speeding up does on
+their evaluation scenes. The other seeds have not
 finished. The trials took 53.8-130.9 min on one core: waiting episodes run to the 250-step limit.
 In the paper (300,000 episodes) PrefVeC_D reaches significantly higher success than DQN.
 """
