@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -24,28 +26,51 @@ from rllib_prefvec.harness.library_evaluation import evaluation_env_seed
 POLICIES = ("faster", "keep", "random")
 
 
-def outcome_rates(env: MergeEnv, policy: str, episodes: int, first_seed: int | None = None) -> dict[str, float]:
-    """Shares of episodes that merge without a crash, crash, or reach the time limit, and steps per episode.
+@dataclass
+class Episode:
+    """One played episode: how it ended and the actions taken."""
+
+    outcome: str  # "success", "collision" or "time_limit"
+    actions: list[int]
+
+
+def play(env: MergeEnv, act: Callable[[np.ndarray], int], episodes: int,
+         first_seed: int | None = None) -> list[Episode]:
+    """Play ``episodes`` episodes with ``act(observation) -> action``.
 
     Episode k is seeded k; with ``first_seed`` only the first is seeded, with it, and the rest drawn in sequence.
     """
-    rng = np.random.default_rng(0)
-    counts, steps = {"success": 0, "collision": 0, "time_limit": 0}, 0
+    played = []
     for episode in range(episodes):
         if first_seed is None:
-            env.reset(seed=episode)
+            observation, _ = env.reset(seed=episode)
         else:
-            env.reset(seed=first_seed) if episode == 0 else env.reset()
+            observation, _ = env.reset(seed=first_seed) if episode == 0 else env.reset()
+        actions = []
         while True:
-            action = {"faster": 2, "keep": 1}[policy] if policy != "random" else int(rng.integers(3))
-            _, _, terminated, truncated, info = env.step(action)
-            steps += 1
+            actions.append(act(observation))
+            observation, _, terminated, truncated, info = env.step(actions[-1])
             if terminated or truncated:
                 break
         outcome = "success" if info["is_success"] else "collision" if info["is_collision"] else "time_limit"
-        counts[outcome] += 1
-    return {key: round(count / episodes, 3) for key, count in counts.items()} | {
-        "steps_per_episode": round(steps / episodes, 1)}
+        played.append(Episode(outcome, actions))
+    return played
+
+
+def fixed_policy(policy: str) -> Callable[[np.ndarray], int]:
+    """``faster`` (always 2), ``keep`` (always 1) or ``random`` (uniform, a generator seeded 0)."""
+    if policy == "random":
+        rng = np.random.default_rng(0)
+        return lambda _: int(rng.integers(3))
+    action = {"faster": 2, "keep": 1}[policy]
+    return lambda _: action
+
+
+def outcome_rates(played: list[Episode]) -> dict[str, float]:
+    """Shares of episodes that merge without a crash, crash, or reach the time limit, and steps per episode."""
+    rates = {outcome: round(sum(e.outcome == outcome for e in played) / len(played), 3)
+             for outcome in ("success", "collision", "time_limit")}
+    return rates | {"steps_per_episode": round(sum(len(e.actions) for e in played) / len(played), 1)}
 
 
 def main() -> None:
@@ -60,7 +85,8 @@ def main() -> None:
     first_seed = None if args.scenes_of_trial_seed is None else evaluation_env_seed(args.scenes_of_trial_seed, 1)
     env = MergeEnv(initial_ego_speed_ms=args.initial_ego_speed_ms)
     try:
-        rates = {policy: outcome_rates(env, policy, args.episodes, first_seed) for policy in POLICIES}
+        rates = {policy: outcome_rates(play(env, fixed_policy(policy), args.episodes, first_seed))
+                 for policy in POLICIES}
     finally:
         env.close()
     print(json.dumps({"episodes": args.episodes, "initial_ego_speed_ms": args.initial_ego_speed_ms,
