@@ -22,6 +22,7 @@ from collections import Counter
 
 import numpy as np
 import torch
+from ray.rllib.core.rl_module.rl_module import RLModule
 
 from merge_fixed_policies import fixed_policy, outcome_rates, play
 from rllib_prefvec.envs.tune_registration import make_env
@@ -41,8 +42,6 @@ def main() -> None:
         (config,), _ = pickle.load(handle)["ctor_args_and_kwargs"]
     if config["env"] != "prefvec/Merge-v0":
         raise SystemExit(f"error: {checkpoint} is a checkpoint of {config['env']}, not of prefvec/Merge-v0")
-
-    from ray.rllib.core.rl_module.rl_module import RLModule  # imports Ray: only once the path looks right
 
     module = RLModule.from_checkpoint(checkpoint / MODULE_PATH)
     module.eval()
