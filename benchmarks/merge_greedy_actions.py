@@ -1,4 +1,4 @@
-"""What a trained Merge DQN does on its trial's evaluation scenes, set beside always speeding up.
+"""What a trained Merge policy does on its trial's evaluation scenes, set beside always speeding up.
 
 Outcome rates alone cannot tell a learnt policy from a fixed one; this plays the checkpoint's greedy
 policy on the 50 scenes every evaluation round of its trial replays (the trial's seed, as
@@ -10,7 +10,9 @@ policy on the 50 scenes every evaluation round of its trial replays (the trial's
 The checkpoint's own env config is used (its penalty and initial ego speed). Prints one JSON line:
 the greedy policy's action shares (0: −0.5 m/s, 1: keep, 2: +0.3 m/s), its outcome rates and
 ``faster``'s, how many episodes it ends as ``faster`` does (same outcome, same step) and in how
-many every action is +0.3 m/s. PrefVeC checkpoints have ``prefvec evaluate`` instead.
+many every action is +0.3 m/s. The greedy policy is the module's ``forward_inference``: greedy in Q
+for DQN, GPI over the trained heads under w_T for PrefVeC (what the trial's evaluation rounds play;
+``prefvec evaluate`` also plays single heads and other preferences).
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from rllib_prefvec.harness.library_evaluation import MODULE_PATH, evaluation_env
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("checkpoint", help="a Merge DQN trial folder (its latest checkpoint) or checkpoint folder")
+    parser.add_argument("checkpoint", help="a Merge trial folder (its latest checkpoint) or checkpoint folder")
     parser.add_argument("--episodes", type=int, default=50, help="the trial's --eval-episodes")
     args = parser.parse_args()
     try:
@@ -50,7 +52,7 @@ def main() -> None:
         with torch.no_grad():
             output = module.forward_inference({"obs": torch.as_tensor(observation, dtype=torch.float32)[None]})
         if "actions" not in output:
-            raise SystemExit(f"error: {checkpoint}'s module gives no greedy actions (is it a DQN checkpoint?)")
+            raise SystemExit(f"error: {checkpoint}'s module gives no greedy actions")
         return int(output["actions"][0])
 
     first_seed = evaluation_env_seed(int(config["seed"]), int(config["evaluation_num_env_runners"] or 0))
