@@ -18,12 +18,14 @@ How to run (the paper's budget is 300,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/merge_prefvec_s.py [--episodes 300000] [--seed 0] [--num-env-runners 2]
 
 Results to expect (docs/results-merge.md, "The published scenario, 10,000 episodes", 2026-12-24):
-not yet the paper's. At 10,000 episodes (3.3 % of the paper's budget; 6 tasks of 1,667) and
-w_T = [-1e6, 1], seed 1 scores 0.00-0.20 success in every evaluation round under GPI, its best
-0.16-0.20 in the third task (w_collision -50), and ends at 0.00 / 0.02; seed 2's best is 0.14 / 0.08
-in the first task, and it scores 0.00 / 0.00 in every round from 4,000 episodes on. Seed 0 has not
-finished. The trials took 78.5 and 57.7 min on one core, so the paper's 300,000 episodes take more
-than a day per trial on this machine; docs/cluster.md projects a cluster.
+not yet the paper's. At 10,000 episodes (3.3 % of the paper's budget; 6 tasks of 1,667) and w_T =
+[-1e6, 1], seeds 0-2 end at 0.00 +- 0.00 success and 0.01 +- 0.01 collisions under GPI. Seed 1
+scores 0.00-0.20 success in every evaluation round under GPI, its best 0.16-0.20 in the third task
+(w_collision -50), and ends at 0.00 / 0.02; seed 2's best is 0.14 / 0.08 in the first task, and it
+scores 0.00 / 0.00 in every round from 4,000 episodes on. Seed 0's untrained network waits, and it
+scores 0.00 / 0.00 in every round from 3,500 episodes on. The trials took 55.9-78.5 min on one core,
+so the paper's 300,000 episodes take more than a day per trial on this machine; docs/cluster.md
+projects a cluster.
 """
 
 import sys
