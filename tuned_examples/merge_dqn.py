@@ -17,7 +17,7 @@ collisions, and they part ways: seed 0's greedy policy waits in 15 of its 20 eva
 ends at 0.00 / 0.06; seed 2 sets off in 15 rounds, collides in 0.48-0.92 of the episodes of 13 of
 them and ends at 0.08 / 0.52; seed 1 sets off and collides in every round, 0.50 / 0.50 at 10,000. At
 w_T = [-1000, 1] seeds 0-2 collide less and end at 0.11 +- 0.11 / 0.04 +- 0.04, ahead of PrefVeC_D
-seeds 0 and 2 there (0.01 +- 0.01 / 0.00 +- 0.00): seed 0's best round is 0.68 / 0.24 at 1,501
+seeds 0-2 there (0.07 +- 0.09 / 0.01 +- 0.02): seed 0's best round is 0.68 / 0.24 at 1,501
 episodes and it ends at 0.26 / 0.10; seeds 1 and 2 end nearly waiting. At w_T = [-100, 1] seeds 0-2
 end at 0.27 +- 0.08 / 0.06 +- 0.03 (seed 0's best round 0.50 / 0.24), ahead of PrefVeC_D's three
 seeds there on mean success (0.17 +- 0.09 / 0.01 +- 0.01). With the ego starting at rest (w_T =

@@ -24,15 +24,16 @@ not yet the paper's. At 10,000 episodes (3.3 % of the paper's budget; 6 tasks of
 [-1e6, 1], seeds 0-2 end at 0.02 +- 0.02 success and 0.00 +- 0.00 collisions under GPI, seed 0
 scoring 0.00-0.12 success in every round: they wait on the ramp. Seed 0's curriculum is 0 -> -11.18
 -> -227.60 -> -394.16 -> -1,150.95 -> -1e6, and of its heads alone the first, trained without the
-collision penalty, merges the most (0.22 / 0.10). At w_T = [-1000, 1] seeds 0 and 2 wait too, ending
-at 0.01 +- 0.01 / 0.00 +- 0.00: seed 0 scores 0.26 / 0.06 just after its first switch (2,001
-episodes), 0.00 / 0.00 in every round from 5,000 on. At w_T = [-100, 1] seeds 0-2 set off again and
-end at 0.17 +- 0.09 success and 0.01 +- 0.01 collisions; seed 1 merges in 0.24-0.46 of the episodes
-in every round from 4,000 episodes on, its best 0.46 / 0.02. With the ego starting at rest (env
-option initial_ego_speed_ms=0) and w_T = [-1e6, 1] seeds 0 and 1 end at 0.02 +- 0.02 success and
-0.03 +- 0.03 collisions; seed 0's curriculum 0 -> -7.96 -> -7.97 -> -1e6. The other seeds have not
-finished. The trials took 46.4-65.7 min on one core, so the paper's 300,000 episodes take about a
-day per trial on this machine; docs/cluster.md projects a cluster.
+collision penalty, merges the most (0.22 / 0.10). At w_T = [-1000, 1] seeds 0-2 end at 0.07 +- 0.09
+/ 0.01 +- 0.02: seeds 0 and 2 wait (seed 0 scores 0.26 / 0.06 just after its first switch, at 2,001
+episodes, and 0.00 / 0.00 in every round from 5,000 on), seed 1 merges in 0.14-0.36 of the episodes
+of every round from 4,000 on. At w_T = [-100, 1] seeds 0-2 set off again and end at 0.17 +- 0.09
+success and 0.01 +- 0.01 collisions; seed 1 merges in 0.24-0.46 of the episodes in every round from
+4,000 episodes on, its best 0.46 / 0.02. With the ego starting at rest (env option
+initial_ego_speed_ms=0) and w_T = [-1e6, 1] seeds 0-2 end at 0.01 +- 0.02 success and 0.02 +- 0.03
+collisions; seed 0's curriculum 0 -> -7.96 -> -7.97 -> -1e6. The trials took 46.4-65.7 min on one
+core (33.4 and 39.5 min on a faster machine of the same kind), so the paper's 300,000 episodes take
+about a day per trial on this machine; docs/cluster.md projects a cluster.
 """
 
 import sys
