@@ -9,9 +9,11 @@ prioritized replay of 500,000 (baselines/rllib_baselines.py: dqn_config).
 How to run (the paper's budget is 90,000 episodes, 3 seeds):
     .venv/bin/python tuned_examples/intersection_dqn.py [--episodes 90000] [--seed 0] [--num-env-runners 2]
 
-Results to expect (docs/results-intersection.md): it learns to wait, as in the paper. With the
-ego-attention network (seed 0, 2026-12-18) the evaluation success stayed at 0.00-0.20 from 4,500 to
-10,505 episodes (0.20 / 0.13 at the last round). With the earlier MLP 64-32 (3 seeds, 2,000
+Results to expect (docs/results-intersection.md): not the paper's, where DQN learns to wait. With
+the ego-attention network, seed 0 at commit 0e12238 (2026-12-25) crosses in 0.49-0.65 of the
+evaluation episodes with 0.04-0.19 collisions in every round from 6,500 to 16,520 episodes. In an
+earlier pilot (seed 0, 2026-12-18, its replay draws then unseeded) the evaluation success stayed at
+0.00-0.20 from 4,500 to 10,505 episodes (0.20 / 0.13 at the last round). With the earlier MLP 64-32 (3 seeds, 2,000
 episodes, 2026-12-16): 0.00 success in nearly every round from ~750 episodes on, final 0.007 ± 0.009
 success and 0.067 ± 0.009 collisions.
 In that pilot this DQN made 10,606 episodes in 14,095 s of Tune time (0 env runners, two trials
