@@ -31,7 +31,7 @@ after its first switch. Run again at commit 0e12238 (2026-12-25), seed 0 scored 
 earlier MLP 64-32 runs (3 seeds, 2,000 episodes, 2026-12-16) ended at 0.127 ± 0.025 success and
 0.347 ± 0.062 collisions. With unweighted PER (`prefvec_d_per`, MLP) the replayed collision share
 falls task by task to 0.014, with wPER it stays at 0.050-0.068.
-The pilot's PrefVeC_D trial made 17,726 episodes in 14,081 s of Tune time (0 env runners, two
+The 2026-12-18 pilot's PrefVeC_D trial made 17,726 episodes in 14,081 s of Tune time (0 env runners, two
 trials on the 2 cores, other runs sharing them for its first hour), about 1.26 episodes/s, so the
 paper's 90,000 episodes take about 20 h per trial on this machine; docs/cluster.md projects a
 cluster.
