@@ -11,14 +11,14 @@ How to run (the paper's budget is 90,000 episodes, 3 seeds):
 
 Results to expect (docs/results-intersection.md): not the paper's, where DQN learns to wait. With
 the ego-attention network, seed 0 at commit 0e12238 (2026-12-25) crosses in 0.49-0.65 of the
-evaluation episodes with 0.04-0.19 collisions in every round from 6,500 to 16,520 episodes. In an
+evaluation episodes with 0.04-0.19 collisions in every round from 6,500 to 20,011 episodes. In an
 earlier pilot (seed 0, 2026-12-18, its replay draws then unseeded) the evaluation success stayed at
 0.00-0.20 from 4,500 to 10,505 episodes (0.20 / 0.13 at the last round). With the earlier MLP 64-32
 (3 seeds, 2,000 episodes, 2026-12-16): 0.00 success in nearly every round from ~750 episodes on,
 final 0.007 ± 0.009 success and 0.067 ± 0.009 collisions.
-In the 2026-12-18 pilot this DQN made 10,606 episodes in 14,095 s of Tune time (0 env runners, two trials
-on the 2 cores), about 0.75 episodes/s, so the paper's 90,000 episodes take about 33 h per trial
-on this machine; docs/cluster.md projects a cluster.
+In the 2026-12-25 pilot this DQN made 20,011 episodes in 6,880 s of Tune time (0 env runners,
+two trials on the 2 cores), about 2.91 episodes/s, so the paper's 90,000 episodes take about 8.6 h
+per trial on that machine; docs/cluster.md projects a cluster.
 """
 
 import sys
