@@ -28,10 +28,10 @@ with ours. The authors' published code, run here on a 6,000-episode curriculum, 
 after its first switch. Run again at commit 0e12238 (2026-12-25, to 20,000 episodes), seed 0
 scored 0.39-0.57 from 13,522 to 14,525 episodes and 0.00-0.05 in every round but one after its
 first switch (w_collision -119.16), 0.00 / 0.04 at 20,012, not above DQN's in any round after
-4,000 episodes (DQN: 0.49-0.65 from 6,500 on). The
-earlier MLP 64-32 runs (3 seeds, 2,000 episodes, 2026-12-16) ended at 0.127 ± 0.025 success and
-0.347 ± 0.062 collisions. With unweighted PER (`prefvec_d_per`, MLP) the replayed collision share
-falls task by task to 0.014, with wPER it stays at 0.050-0.068.
+4,000 episodes (DQN: 0.49-0.65 from 6,500 on). The earlier MLP 64-32 runs (3 seeds, 2,000
+episodes, 2026-12-16) ended at 0.127 ± 0.025 success and 0.347 ± 0.062 collisions. With unweighted
+PER (`prefvec_d_per`, MLP) the replayed collision share falls task by task to 0.014, with wPER it
+stays at 0.050-0.068.
 The 2026-12-25 pilot's PrefVeC_D trial made 20,012 episodes in 6,487 s of Tune time (0 env
 runners, two trials on the 2 cores), about 3.09 episodes/s, so the paper's 90,000 episodes take
 about 8 h per trial on that machine; docs/cluster.md projects a cluster.

@@ -25,9 +25,10 @@ evaluation under w_T fell from 0.18-0.35 success at the end of the first task to
 which favour waiting. The earlier MLP 64-32 runs (3 seeds, 2,000 episodes, 2026-12-16) ended at
 0.040 ± 0.043 success and 0.160 ± 0.043 collisions.
 The 2026-12-25 pilot's PrefVeC_D trial made 20,012 episodes in 6,487 s of Tune time (0 env
-runners, two trials on the 2 cores, docs/results-intersection.md), about 3.09 episodes/s, and
-PrefVeC_S's trials keep pace with PrefVeC_D's, so the paper's 90,000 episodes take about 8 h per
-trial on that machine; docs/cluster.md projects a cluster.
+runners, two trials on the 2 cores, docs/results-intersection.md), about 3.09 episodes/s. In the
+2026-12-20 switch run PrefVeC_S's trial kept pace with PrefVeC_D's; if it still does, the paper's
+90,000 episodes take about 8 h per trial on that machine (not measured for PrefVeC_S there);
+docs/cluster.md projects a cluster.
 """
 
 import sys
